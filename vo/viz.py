@@ -104,6 +104,17 @@ def _epoch_like(t: float) -> bool:
     return t > 1e8
 
 
+
+def _time_panel(rrb):
+    """The time panel on the frame timeline, collapsed; "following" the latest frame where this rerun-sdk
+    has a play state (rerun-sdk 0.46 has no such argument)."""
+    import inspect
+
+    kw = dict(timeline="frame", state="collapsed")
+    if "play_state" in inspect.signature(rrb.TimePanel.__init__).parameters:
+        kw["play_state"] = "following"
+    return rrb.TimePanel(**kw)
+
 class RecordingLogger:
     """Writes a Rerun recording of a VO run to ``path`` (headless: no viewer is spawned).
 
@@ -219,7 +230,7 @@ class RecordingLogger:
                 column_shares=[3, 2],
             ),
             # open on the frame timeline at the latest frame: the whole trajectory is in view at once
-            rrb.TimePanel(timeline="frame", play_state="following", state="collapsed"),
+            _time_panel(rrb),
             collapse_panels=True,
         )
 
