@@ -15,9 +15,10 @@ Conventions
 Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points static); (2) the engine
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
 minimal solver, fused Sampson scoring, a 100-row pretest for N >= 400, LO refits polished by LM on the
-Sampson error); (3) with ``refine=True``: robust LM on the inliers (re-selected each round) and a local
-search (minimal samples of the inliers, best candidates polished, the lowest MSAC cost kept -- never
-worse than the RANSAC model); (4) degeneracy: a rotation-only model and a homography fitted to the
+Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
+Sampson inliers that lie in front of both cameras (re-selected each round), below 25% inliers a local
+search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
+inlier behind a camera counted as an outlier, never worse than the RANSAC model's; (4) degeneracy: a rotation-only model and a homography fitted to the
 inliers (pure rotation -> R from the rotation, t = 0; planar -> reported, the E pose kept); (5)
 cheirality (the decomposition of E with most inliers in front of both cameras; voted on <= 256 random
 inliers) and triangulation.
@@ -52,18 +53,20 @@ TRANSFER_THRESHOLD_FACTOR = 2.0
 #: robust loss of the final refinement and its iterations
 REFINE_LOSS = "cauchy"
 REFINE_ITERATIONS = 10
+#: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
+FRONT_ROUNDS = 4
 #: engine pretest (rows scored first; only hypotheses plausible there are fully scored), used for N >= 4x
 PRETEST_ROWS = 100
-#: local search after RANSAC (see _local_search): rounds, minimal samples per round, candidates polished
+#: local search after RANSAC (see _local_search): run below this inlier ratio; rounds, minimal samples per
+#: round (more at low inlier ratios, where RANSAC itself costs ~20x the search), candidates polished
+SEARCH_MAX_INLIER_RATIO = 0.25
 SEARCH_ROUNDS = 3
 SEARCH_SAMPLES = 50
 SEARCH_SAMPLES_LOW = 200
 SEARCH_RATIO_SPLIT = 0.4
-#: below this inlier ratio RANSAC itself costs ~20x the search, so the search draws more samples
 SEARCH_SAMPLES_VERY_LOW = 400
 SEARCH_RATIO_SPLIT_VERY_LOW = 0.25
 SEARCH_POLISH = 2
-SEARCH_MAX_INLIER_RATIO = 0.6
 SEARCH_BAND = 4.0
 SEARCH_SAMPLE_BAND = 1.0
 #: LO-RANSAC refits of E are polished by a few LM steps on the Sampson error (see EssentialModel)
@@ -311,28 +314,47 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32):
         return np.zeros(n, dtype=bool)
 
 
-def _msac_cost(model, R, t, data, thr) -> float:
-    """The engine's MSAC cost of the pose (R, t) at ``thr`` (lower is better)."""
-    c, _ = model.score((skew(t) @ R)[None], data, thr, "msac")
-    return float(c[0])
+def _front_cost(R, t, x1n, x2n, thr):
+    """(cost, rows) of the pose (R, t) with cheirality: MSAC sum(min(r^2, thr^2)) where a Sampson inlier
+    triangulated behind either camera counts as an outlier (thr^2); rows = the inliers in front."""
+    from ransac.geometry import _triangulate
+    from ransac.models.essential import sampson_residuals_kernel
+
+    r = sampson_residuals_kernel(np.ascontiguousarray(skew(t) @ R).reshape(1, 3, 3), x1n, x2n)[0]
+    idx = np.flatnonzero(r < thr)
+    _, d1, d2 = _triangulate(R, t, x1n[idx], x2n[idx])
+    use = idx[(d1 > 0) & (d2 > 0)]
+    cost = float(np.square(r[use]).sum() + (len(r) - len(use)) * thr * thr)
+    return cost, use
 
 
-def _polish(R, t, x1n, x2n, thr, rounds=3):
-    """Robust LM (ransac.refine_pose) on the inliers of (R, t), the inliers re-selected each round."""
+def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):
+    """Robust LM (ransac.refine_pose) on the Sampson inliers of (R, t) that lie in front of both cameras.
+
+    (R, t) must already be the cheirality-correct decomposition. Outliers that happen to lie within the
+    threshold of their epipolar line mostly triangulate behind a camera (in forward motion: a point near
+    the epipole of one image matched to a point anywhere in the other); left in, a handful of them pull
+    the weakly determined epipole, and were the main error of the translation direction under forward
+    motion. The rows are re-selected each round; returns (R, t, cost) with the cost of :func:`_front_cost`,
+    never higher than the input's.
+    """
     from ransac.refine_pose import refine_relative_pose
 
+    cost, use = _front_cost(R, t, x1n, x2n, thr)
     prev = None
     for _ in range(rounds):
-        inl = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
-        if inl.sum() < 5 or (prev is not None and np.array_equal(inl, prev)):
+        if len(use) < 5 or (prev is not None and np.array_equal(use, prev)):
             break
-        prev = inl
-        rr = refine_relative_pose(R, t, x1n[inl], x2n[inl], scale=thr, loss=REFINE_LOSS,
+        prev = use
+        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=thr, loss=REFINE_LOSS,
                                   max_iterations=REFINE_ITERATIONS)
         if not rr.improved:
             break
-        R, t = rr.R, rr.t
-    return R, t
+        c, u = _front_cost(rr.R, rr.t, x1n, x2n, thr)
+        if c > cost:
+            break
+        R, t, cost, use = rr.R, rr.t, c, u
+    return R, t, cost
 
 
 def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
@@ -340,10 +362,11 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
 
     Minimal samples of the inliers give hypotheses that are *not* tied to the current inlier set (LO
     refits are: an estimate's inliers are consistent with it); in forward motion the epipole is weakly
-    determined and this finds lower-cost poses that LO alone misses. Returns (cost, R, t, rounds that
-    improved); the cost is the engine's MSAC cost at ``thr``, never higher than the input's.
+    determined and this finds lower-cost poses that LO alone misses. (R, t) must be cheirality-correct;
+    candidates are settled by the cheirality vote, polished by :func:`_polish_front` and compared by
+    :func:`_front_cost`. Returns (cost, R, t, rounds that improved), never a higher cost than the input's.
     """
-    from ransac.models.essential import any_pose
+    from ransac.geometry import choose_pose
     from ransac.sampling import floyd_sample
 
     improved_rounds = 0
@@ -365,15 +388,23 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
         costs, _ = model.score(Es, np.ascontiguousarray(data[near]), thr, "msac")
         better = False
         for j in np.argsort(costs, kind="stable")[:SEARCH_POLISH]:
-            Rj, tj = any_pose(Es[j])  # cheirality is settled once, at the end
-            Rj, tj = _polish(Rj, tj, x1n, x2n, thr)
-            cj = _msac_cost(model, Rj, tj, data, thr)
+            vote = _vote_rows(_sampson_inliers(Es[j], x1n, x2n, thr), rng)
+            if len(vote) < model.sample_size:
+                continue
+            Rj, tj, _ = choose_pose(Es[j], x1n[vote], x2n[vote])
+            Rj, tj, cj = _polish_front(Rj, tj, x1n, x2n, thr)
             if cj < cost:
                 cost, R, t, better = cj, Rj, tj, True
         if not better:
             break
         improved_rounds += 1
     return cost, R, t, improved_rounds
+
+
+def _vote_rows(inl, rng):
+    """Rows of the cheirality vote: the inliers, at most CHEIRALITY_ROWS of them at random (sorted)."""
+    idx = np.flatnonzero(inl)
+    return idx if len(idx) <= CHEIRALITY_ROWS else np.sort(rng.choice(idx, CHEIRALITY_ROWS, replace=False))
 
 
 def _hartley(x):
@@ -584,24 +615,23 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     idx = np.flatnonzero(inl)
     R, t = any_pose(E)  # cheirality is settled once, at the end (the Sampson cost ignores the sign of E)
 
-    # final refinement: LM on the inliers (re-selected each round), then a local search around the
-    # result (minimal samples drawn from its inliers, best few polished, best MSAC cost kept)
+    # final refinement (see _polish_front): the cheirality-correct pose, robust LM on the inliers in front
+    # of both cameras (re-selected each round), and at low inlier ratios a local search around the result
+    chosen = None  # (R, t) with the cheirality already settled
     if refine and len(idx) >= need:
         t_ref = time.perf_counter()
-        model = EssentialModel(solver)
-        cost0 = _msac_cost(model, R, t, data, thr)
-        R, t = _polish(R, t, x1n, x2n, thr)
-        cost1 = _msac_cost(model, R, t, data, thr)
-        if cost1 > cost0:  # never worse than the RANSAC model by the engine's own measure
-            R, t = any_pose(E)
-            cost1 = cost0
+        vote = _vote_rows(inl, rng)
+        R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
+        cost0, _ = _front_cost(R, t, x1n, x2n, thr)
+        R, t, cost1 = _polish_front(R, t, x1n, x2n, thr)
         cost, rounds = cost1, 0
-        if inl.mean() < SEARCH_MAX_INLIER_RATIO:  # measured: no gain (only time) with few outliers
-            cost, R, t, rounds = _local_search(model, data, x1n, x2n, R, t, cost1, thr, rng)
+        if inl.mean() < SEARCH_MAX_INLIER_RATIO:  # measured: no gain (only time) with fewer outliers
+            cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new
-        info["refine"] = {"msac_cost_ransac": cost0, "msac_cost_polished": cost1, "msac_cost_final": cost,
+        chosen = (R, t)
+        info["refine"] = {"front_cost_ransac": cost0, "front_cost_polished": cost1, "front_cost_final": cost,
                           "search_rounds_improved": rounds}
         info["refine_time_s"] = time.perf_counter() - t_ref
         E = skew(t) @ R
@@ -636,8 +666,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
                                   time_s=time.perf_counter() - t0, degenerate="pure_rotation", **common)
 
     # cheirality: of the four decompositions of E, the one with the most inliers in front of both cameras
-    vote = idx if n_inl <= CHEIRALITY_ROWS else np.sort(rng.choice(idx, CHEIRALITY_ROWS, replace=False))
-    R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
+    if chosen is not None:
+        R, t = chosen
+    else:
+        vote = _vote_rows(inl, rng)
+        R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
     X1, d1, d2 = triangulate(R, t, x1n[idx], x2n[idx])
     front = (d1 > 0) & (d2 > 0) & np.isfinite(d1) & np.isfinite(d2)
     degenerate = "planar" if h_ratio >= PLANAR_RATIO else None
