@@ -6,6 +6,8 @@ K^-1 applied to pixels (z = 1 dropped). All arrays are float64.
 """
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -190,35 +192,87 @@ def triangulate(R, t, x1n, x2n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _triangulate(R, t, x1n, x2n):
-    n = len(x1n)
-    a = np.empty((n, 3))
-    a[:, :2] = x1n
-    a[:, 2] = 1.0
-    f2 = np.empty((n, 3))
-    f2[:, :2] = x2n
-    f2[:, 2] = 1.0
-    b = f2 @ R  # rows R^T f2: ray-2 directions in the camera-1 frame
-    c = -(R.T @ t)  # camera-2 centre in the camera-1 frame
-    aa = np.einsum("ij,ij->i", a, a)
-    bb = np.einsum("ij,ij->i", b, b)
-    ab = np.einsum("ij,ij->i", a, b)
-    ac = a @ c
-    bc = b @ c
+    return _triangulate_kernel(np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(t, dtype=np.float64),
+                               np.ascontiguousarray(x1n, dtype=np.float64), np.ascontiguousarray(x2n, dtype=np.float64))
+
+
+@nb.njit(cache=True, nogil=True)
+def _midpoint(R, t, c, u1, v1, u2, v2):
+    """Midpoint of the closest approach of ray 1 (u1, v1, 1) and ray 2 (R^T (u2, v2, 1) from the camera-2
+    centre c = -R^T t), camera-1 frame; ok False when the rays are (nearly) parallel."""
+    b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
+    b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
+    b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
+    aa = u1 * u1 + v1 * v1 + 1.0
+    bb = b0 * b0 + b1 * b1 + b2 * b2
+    ab = u1 * b0 + v1 * b1 + b2
+    ac = u1 * c[0] + v1 * c[1] + c[2]
+    bc = b0 * c[0] + b1 * c[1] + b2 * c[2]
     det = aa * bb - ab * ab
-    ok = det > 1e-15 * aa * bb
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    d1 = (ac * bb - ab * bc) * inv
-    d2 = (ab * ac - aa * bc) * inv
-    X = 0.5 * (d1[:, None] * a + c[None, :] + d2[:, None] * b)
-    depth1 = X[:, 2].copy()
-    depth2 = X @ R[2] + t[2]
-    if not ok.all():
-        bad = ~ok
-        X[bad] = np.copysign(np.inf, a[bad])
-        depth1[bad] = np.inf
-        depth2[bad] = np.inf
-    return X, depth1, depth2
+    if not det > 1e-15 * aa * bb:
+        return 0.0, 0.0, 0.0, False
+    d1 = (ac * bb - ab * bc) / det
+    d2 = (ab * ac - aa * bc) / det
+    return (0.5 * (d1 * u1 + c[0] + d2 * b0), 0.5 * (d1 * v1 + c[1] + d2 * b1),
+            0.5 * (d1 + c[2] + d2 * b2), True)
+
+
+@nb.njit(cache=True, nogil=True)
+def _triangulate_kernel(R, t, x1n, x2n):
+    """Compiled midpoint triangulation (see :func:`triangulate`): X1 (N, 3), depth1, depth2."""
+    n = x1n.shape[0]
+    X = np.empty((n, 3))
+    d1 = np.empty(n)
+    d2 = np.empty(n)
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = -(R[0, k] * t[0] + R[1, k] * t[1] + R[2, k] * t[2])
+    for i in range(n):
+        u1, v1 = x1n[i, 0], x1n[i, 1]
+        X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, x2n[i, 0], x2n[i, 1])
+        if ok:
+            X[i, 0], X[i, 1], X[i, 2] = X0, X1, X2
+            d1[i] = X2
+            d2[i] = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+        else:  # parallel rays: the point is at infinity along ray 1, in front of both cameras
+            X[i, 0] = math.copysign(np.inf, u1)
+            X[i, 1] = math.copysign(np.inf, v1)
+            X[i, 2] = np.inf
+            d1[i] = np.inf
+            d2[i] = np.inf
+    return X, d1, d2
+
+
+@nb.njit(cache=True, nogil=True)
+def _cheirality_votes(R, t, x1n, x2n):
+    """(parallax-weighted votes, count, in_front (N,)) of the pose (R, t): points with positive finite
+    depth in both cameras, each weighted by sin of the angle between its two rays (see choose_pose)."""
+    n = x1n.shape[0]
+    front = np.zeros(n, dtype=np.bool_)
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = -(R[0, k] * t[0] + R[1, k] * t[1] + R[2, k] * t[2])
+    votes = 0.0
+    count = 0
+    for i in range(n):
+        u1, v1, u2, v2 = x1n[i, 0], x1n[i, 1], x2n[i, 0], x2n[i, 1]
+        X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, u2, v2)
+        if not ok:
+            continue
+        z2 = R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2]
+        if not (X2 > 0.0 and z2 > 0.0 and X2 < np.inf and z2 < np.inf):
+            continue
+        front[i] = True
+        count += 1
+        b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
+        b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
+        b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
+        # |a x b| / (|a| |b|), a = (u1, v1, 1)
+        q0 = v1 * b2 - b1
+        q1 = b0 - u1 * b2
+        q2 = u1 * b1 - v1 * b0
+        votes += np.sqrt((q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2)))
+    return votes, count, front
 
 
 def decompose_essential(E) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -253,21 +307,12 @@ def choose_pose(E, x1n, x2n) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x2n = as_points(x2n, "x2n", 2)
     check_same_length(x1n, x2n, "x1n", "x2n")
     R1, R2, t = decompose_essential(E)
-    n = len(x1n)
-    a = np.empty((n, 3))
-    a[:, :2] = x1n
-    a[:, 2] = 1.0
-    a /= np.linalg.norm(a, axis=1, keepdims=True)
-    f2 = np.empty((n, 3))
-    f2[:, :2] = x2n
-    f2[:, 2] = 1.0
-    f2 /= np.linalg.norm(f2, axis=1, keepdims=True)
+    x1n = np.ascontiguousarray(x1n)
+    x2n = np.ascontiguousarray(x2n)
     best = None
     for R, tt in ((R1, t), (R1, -t), (R2, t), (R2, -t)):
-        _, d1, d2 = _triangulate(R, tt, x1n, x2n)
-        front = (d1 > 0) & (d2 > 0) & np.isfinite(d1) & np.isfinite(d2)
-        parallax = np.linalg.norm(np.cross(a, f2 @ R), axis=1)  # sin(angle between the rays)
-        key = (float(parallax[front].sum()), int(front.sum()))
+        votes, count, front = _cheirality_votes(np.ascontiguousarray(R), np.ascontiguousarray(tt), x1n, x2n)
+        key = (float(votes), int(count))
         if best is None or key > best[0]:
             best = (key, R, tt, front)
     _, R, tt, front = best
