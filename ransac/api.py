@@ -16,7 +16,7 @@ function               result type                   named fields (None when ``s
 
 Every engine keyword passes through unchanged (``scoring``, ``confidence``,
 ``min_iterations``, ``max_iterations``, ``sampler``, ``scores``,
-``local_optimization``, ``refinement``, ``pretest``, ``batch_size``, ``seed``);
+``local_optimization``, ``lo_max_inlier_ratio``, ``refinement``, ``pretest``, ``batch_size``, ``seed``);
 see :func:`ransac.engine.ransac`. One default differs from the engine's: unless
 ``pretest`` is given, inputs of at least :data:`PRETEST_MIN_ROWS` rows use
 ``pretest=min(PRETEST_ROWS, N // 20)`` (:func:`auto_pretest`: each candidate is

@@ -151,7 +151,7 @@ def _per_sample_best(cost, owner, B):
 
 def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iterations=0,
            max_iterations=10000, sampler="uniform", scores=None, local_optimization=True,
-           refinement="ls", pretest=0, batch_size=None, seed=None) -> RansacResult:
+           lo_max_inlier_ratio=1.0, refinement="ls", pretest=0, batch_size=None, seed=None) -> RansacResult:
     """Robustly fit ``model`` to ``data`` (N, d) by hypothesize-and-verify; returns a :class:`RansacResult`.
 
     threshold: inlier bound on ``model.residuals`` (same units, e.g. pixels); inliers have r <= t.
@@ -161,6 +161,8 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     local_optimization: LO-RANSAC refits (:func:`ransac.refine.local_optimize`) whenever a
       batch yields a new best model (at most LO_MAX_RUNS times; after the first run only when
       the new best has more than (1 + LO_MIN_GAIN) times the inliers of the last LO result).
+    lo_max_inlier_ratio: LO only for a new best with at most this inlier ratio (at high ratios the
+      loop stops after a few samples anyway, and a final refinement may do LO's work once).
     refinement: final refit on the consensus set: "ls", "huber", "cauchy", "tukey" or None
       (:func:`ransac.refine.refine`); kept only if its cost is not worse.
     pretest: m > 0 scores each candidate first on m random rows (fresh per batch) and fully
@@ -201,6 +203,9 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
         batch_size = check_int(batch_size, "batch_size", 1)
     if not isinstance(local_optimization, (bool, np.bool_)):
         raise ValueError(f"local_optimization must be True or False, got {local_optimization!r}")
+    if (isinstance(lo_max_inlier_ratio, bool) or not isinstance(lo_max_inlier_ratio, (int, float, np.floating))
+            or not 0.0 < lo_max_inlier_ratio <= 1.0):
+        raise ValueError(f"lo_max_inlier_ratio must be in (0, 1], got {lo_max_inlier_ratio!r}")
     scores = _check_scores(scores, N)
     rng = make_rng(seed)
     smp = make_sampler(sampler_name, N, s, scores=scores, growth_max_samples=max_iterations)
@@ -324,6 +329,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
                     best_req = float(req_raw[last])
                     best_fit = None
                     if (local_optimization and lo_runs < LO_MAX_RUNS
+                            and best_count <= lo_max_inlier_ratio * N
                             and (lo_runs == 0 or best_count > (1.0 + LO_MIN_GAIN) * lo_count)):
                         lo_runs += 1
                         t_lo0 = time.perf_counter()

@@ -44,6 +44,9 @@ PURE_ROTATION_RATIO = 0.85
 PLANAR_RATIO = 0.85
 #: the degeneracy ratios are measured on at most this many (random) inliers
 DEGENERACY_ROWS = 300
+#: cheap pre-checks skip the full rotation / homography fits when a first estimate explains less than this
+#: fraction of the ratio needed (E's rotations for pure rotation; the best 4-point homography for planarity)
+PRECHECK_FRACTION = 0.5
 #: the cheirality vote (four decompositions of E, all triangulated) uses at most this many random inliers;
 #: the chosen pose then triangulates every inlier
 CHEIRALITY_ROWS = 256
@@ -71,6 +74,9 @@ SEARCH_BAND = 4.0
 SEARCH_SAMPLE_BAND = 1.0
 #: LO-RANSAC refits of E are polished by a few LM steps on the Sampson error (see EssentialModel)
 NONLINEAR_LO = True
+#: estimate_relative_pose: LO-RANSAC only for a best model with at most this inlier ratio (above it the loop
+#: stops after a few dozen samples and the final refinement does LO's work once; measured faster, as accurate)
+LO_MAX_INLIER_RATIO = 0.4
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -273,11 +279,12 @@ def _fit_rotation(x1n, x2n, thr, rng, n_samples=16):
     return R, inl
 
 
-def _homography_support(p1, p2, thr_px, rng, n_samples=32):
+def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
     """Inliers (N,) of a homography fitted robustly to pixel correspondences (transfer error < thr_px).
 
     A cheap check, not a full RANSAC: ``n_samples`` four-point homographies scored at once, then two
-    least-squares refits on the best one's inliers (enough to see whether ~85% of the points share one).
+    least-squares refits on the best one's inliers (enough to see whether ~85% of the points share one);
+    the refits are skipped when the best sample explains less than ``min_fraction`` of the points.
     """
     n = len(p1)
     if n < 8:
@@ -298,6 +305,8 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32):
         _, counts = model.score(Hs, data, thr_px, "ransac")
         H = Hs[int(np.argmax(counts))]
         inl = model.residuals(H[None], data)[0] < thr_px
+        if inl.sum() < min_fraction * n:
+            return inl
         for _ in range(2):
             if inl.sum() < 8:
                 break
@@ -598,8 +607,9 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
 
     data = np.ascontiguousarray(np.column_stack([x1n, x2n]))
     opts.setdefault("pretest", _default_pretest(n))
-    if refine:  # the engine's final least-squares refit is superseded by the refinement below
+    if refine:  # the engine's final least-squares refit (and LO at high inlier ratios) is superseded below
         opts.setdefault("refinement", None)
+        opts.setdefault("lo_max_inlier_ratio", LO_MAX_INLIER_RATIO)
     t_ransac = time.perf_counter()
     res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if NONLINEAR_LO else None), thr, rng, opts)
     t_ransac = time.perf_counter() - t_ransac
@@ -643,15 +653,23 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     n_inl = len(idx)
     sub = idx if n_inl <= DEGENERACY_ROWS else np.sort(rng.choice(idx, DEGENERACY_ROWS, replace=False))
     thr_transfer = TRANSFER_THRESHOLD_FACTOR * thr
-    R_rot, rot_inl = _fit_rotation(x1n[sub], x2n[sub], thr_transfer, rng)
-    rot_ratio = rot_inl.sum() / max(len(sub), 1)
-    h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng)
+    # pure rotation: E's own rotations (under pure rotation one of its two is the camera's, whatever t RANSAC
+    # picked) must explain at least half of what a rotation fit has to; only then is a rotation fitted
+    R12 = np.stack(decompose_essential(E)[:2])
+    rot_ratio = float((_rotation_transfer(R12, x1n[sub], x2n[sub]) < thr_transfer).sum(axis=1).max()
+                      / max(len(sub), 1))
+    R_rot = None
+    if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
+        R_rot, rot_inl = _fit_rotation(x1n[sub], x2n[sub], thr_transfer, rng)
+        rot_ratio = max(rot_ratio, rot_inl.sum() / max(len(sub), 1))
+    h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng,
+                                min_fraction=PRECHECK_FRACTION * PLANAR_RATIO)
     h_ratio = float(h_inl.sum() / max(len(sub), 1))
     info["rotation_ratio"] = float(rot_ratio)
     common = dict(num_iterations=int(res.num_iterations), stop_reason=res.stop_reason,
                   num_models=int(_res_get(res, "num_models", 0)), homography_ratio=max(h_ratio, float(rot_ratio)),
                   info=info)
-    if rot_ratio >= PURE_ROTATION_RATIO:
+    if rot_ratio >= PURE_ROTATION_RATIO and R_rot is not None:
         full = np.zeros(n, dtype=bool)
         # all points the rotation explains, not only the E inliers
         full[:] = _rotation_transfer(R_rot[None], x1n, x2n)[0] < thr_transfer

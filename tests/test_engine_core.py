@@ -290,6 +290,7 @@ def test_batches_grow_and_model_counts_add_up():
     ({"min_iterations": 50, "max_iterations": 10}, "min_iterations"), ({"pretest": -3}, "pretest"),
     ({"batch_size": 0}, "batch_size"), ({"scores": np.ones(7)}, "scores"), ({"scores": np.ones((50, 2))}, "scores"),
     ({"seed": "abc"}, "seed"), ({"local_optimization": "yes"}, "local_optimization"),
+    ({"lo_max_inlier_ratio": 0.0}, "lo_max_inlier_ratio"), ({"lo_max_inlier_ratio": 1.5}, "lo_max_inlier_ratio"),
 ])
 def test_bad_arguments_raise_value_error_naming_them(kw, name):
     pts = np.random.default_rng(0).normal(size=(50, 2))
@@ -417,3 +418,14 @@ def test_local_optimization_is_reported_and_raises_support():
     raw = ransac(pts, LineModel(), 3.0, refinement=None, local_optimization=False, seed=0)
     assert res.info["lo_runs"] >= 1 and res.info["lo_improved"] >= 1
     assert res.score < raw.score
+
+
+def test_local_optimization_skips_models_above_the_inlier_ratio_cap():
+    rng = np.random.default_rng(6)
+    pts, _, _ = noisy_line(rng, 500, 0.6, sigma=1.0)  # 40% inliers
+    capped = ransac(pts, LineModel(), 3.0, refinement=None, lo_max_inlier_ratio=0.2, seed=0)
+    raw = ransac(pts, LineModel(), 3.0, refinement=None, local_optimization=False, seed=0)
+    assert capped.info["lo_runs"] == 0
+    assert capped.model.tobytes() == raw.model.tobytes() and capped.num_iterations == raw.num_iterations
+    loose = ransac(pts, LineModel(), 3.0, refinement=None, lo_max_inlier_ratio=0.9, seed=0)
+    assert loose.info["lo_runs"] >= 1
