@@ -275,6 +275,45 @@ def _cheirality_votes(R, t, x1n, x2n):
     return votes, count, front
 
 
+@nb.njit(cache=True, nogil=True)
+def front_inlier_cost(R, t, x1n, x2n, thr):
+    """MSAC cost with cheirality of the pose (R, t): sum over points of r^2 for Sampson inliers (r < thr,
+    E = [t]x R) that triangulate in front of both cameras (parallel rays count as in front), thr^2 for
+    every other point. Returns (cost, in_front_inlier (N,) bool). Compiled; inputs must be contiguous."""
+    n = x1n.shape[0]
+    E = np.empty((3, 3))
+    for j in range(3):
+        E[0, j] = t[1] * R[2, j] - t[2] * R[1, j]
+        E[1, j] = t[2] * R[0, j] - t[0] * R[2, j]
+        E[2, j] = t[0] * R[1, j] - t[1] * R[0, j]
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = -(R[0, k] * t[0] + R[1, k] * t[1] + R[2, k] * t[2])
+    t2 = thr * thr
+    use = np.zeros(n, dtype=np.bool_)
+    cost = 0.0
+    for i in range(n):
+        u1, v1, u2, v2 = x1n[i, 0], x1n[i, 1], x2n[i, 0], x2n[i, 1]
+        a0 = E[0, 0] * u1 + E[0, 1] * v1 + E[0, 2]
+        a1 = E[1, 0] * u1 + E[1, 1] * v1 + E[1, 2]
+        a2 = E[2, 0] * u1 + E[2, 1] * v1 + E[2, 2]
+        b0 = E[0, 0] * u2 + E[1, 0] * v2 + E[2, 0]
+        b1 = E[0, 1] * u2 + E[1, 1] * v2 + E[2, 1]
+        e = u2 * a0 + v2 * a1 + a2
+        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        r2 = e * e / den if den > 0.0 else np.inf
+        if not r2 < t2:
+            cost += t2
+            continue
+        X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, u2, v2)
+        if ok and not (X2 > 0.0 and R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2] > 0.0):
+            cost += t2
+            continue
+        use[i] = True
+        cost += r2
+    return cost, use
+
+
 def decompose_essential(E) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The two rotations and the unit translation of an essential matrix: poses (R1|R2, +-t).
 

@@ -161,7 +161,10 @@ def _cameras(K1, K2):
 
 def _normalise(p: np.ndarray, K: np.ndarray, name: str) -> np.ndarray:
     """Normalised coordinates (N, 2) of pixels p (N, 2): K^-1 [u, v, 1], divided by its third entry."""
-    h = np.column_stack([p, np.ones(len(p))]) @ np.linalg.inv(K).T
+    Ki = np.linalg.inv(K)
+    if Ki[2, 0] == 0.0 and Ki[2, 1] == 0.0 and Ki[2, 2] != 0.0:  # the usual K: an affine map
+        return np.ascontiguousarray((p @ Ki[:2, :2].T + Ki[:2, 2]) / Ki[2, 2])
+    h = np.column_stack([p, np.ones(len(p))]) @ Ki.T
     z = h[:, 2]
     if len(p) and np.any(np.abs(z) < 1e-12):
         raise ValueError(f"{name} maps some points to infinity (K has a non-standard last row)")
@@ -326,15 +329,11 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
 def _front_cost(R, t, x1n, x2n, thr):
     """(cost, rows) of the pose (R, t) with cheirality: MSAC sum(min(r^2, thr^2)) where a Sampson inlier
     triangulated behind either camera counts as an outlier (thr^2); rows = the inliers in front."""
-    from ransac.geometry import _triangulate
-    from ransac.models.essential import sampson_residuals_kernel
+    from ransac.geometry import front_inlier_cost
 
-    r = sampson_residuals_kernel(np.ascontiguousarray(skew(t) @ R).reshape(1, 3, 3), x1n, x2n)[0]
-    idx = np.flatnonzero(r < thr)
-    _, d1, d2 = _triangulate(R, t, x1n[idx], x2n[idx])
-    use = idx[(d1 > 0) & (d2 > 0)]
-    cost = float(np.square(r[use]).sum() + (len(r) - len(use)) * thr * thr)
-    return cost, use
+    cost, use = front_inlier_cost(np.ascontiguousarray(R, dtype=np.float64),
+                                  np.ascontiguousarray(t, dtype=np.float64), x1n, x2n, float(thr))
+    return float(cost), np.flatnonzero(use)
 
 
 def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ransac.geometry import (choose_pose, decompose_essential, essential_from_pose, fundamental_from_essential,
-                             skew, triangulate)
+from ransac.geometry import (choose_pose, decompose_essential, essential_from_pose, front_inlier_cost,
+                             fundamental_from_essential, sampson_distance, skew, triangulate)
 from tests.test_solvers_problems import MOTIONS, K, essential_true, make_problem
 
 
@@ -83,6 +83,27 @@ def test_triangulate_without_parallax_gives_infinite_depth_not_nan():
     x = np.array([[0.1, -0.2], [0.0, 0.0]])
     Xt, d1, d2 = triangulate(np.eye(3), np.zeros(3), x, x)
     assert not np.isnan(Xt).any() and np.isinf(d1).all() and np.isinf(d2).all()
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from(MOTIONS), st.booleans())
+def test_front_inlier_cost_matches_sampson_and_triangulation(seed, motion, flip):
+    rng = np.random.default_rng(seed)
+    x1, x2, R, t, _ = make_problem(rng, 60, motion)
+    off = rng.random(60) < 0.3
+    x2 = x2 + rng.normal(scale=2e-3, size=x2.shape) * off[:, None]  # some rows off the epipolar line
+    t = -t if flip else t
+    thr = 1e-3
+    r = sampson_distance(essential_from_pose(R, t), x1, x2)
+    _, d1, d2 = triangulate(R, t, x1, x2)
+    front = (r < thr) & (d1 > 0) & (d2 > 0)
+    cost, use = front_inlier_cost(R, t, np.ascontiguousarray(x1), np.ascontiguousarray(x2), thr)
+    assert np.array_equal(use, front)
+    expect = np.square(r[front]).sum() + (~front).sum() * thr ** 2
+    assert abs(cost - expect) <= 1e-12 * expect
+    if flip:  # the wrong sign of t puts the exact points behind the cameras: they count as outliers
+        assert not use[~off].any()
+    else:
+        assert use[~off].all()
 
 
 def test_choose_pose_ignores_far_points_in_the_vote():
