@@ -352,10 +352,11 @@ def refine_relative_pose(R, t, x1n, x2n, *, scale: float, loss: str = "cauchy",
                                                      int(max_iterations), pw)
     if not np.isfinite(cur_cost):
         return RefineResult(R, t, initial, initial, it, False)
-    # re-orthonormalise the rotation (polar decomposition)
-    U, _, Vt = np.linalg.svd(cur_R)
-    cur_R = U @ Vt
     if cur_cost < initial:
+        # re-orthonormalise the rotation (exp-map updates keep it orthonormal to rounding): two Newton-Schulz
+        # steps of the polar decomposition, R <- R (3 I - R^T R) / 2, converge quadratically from there
+        for _ in range(2):
+            cur_R = 0.5 * cur_R @ (3.0 * np.eye(3) - cur_R.T @ cur_R)
         return RefineResult(cur_R, cur_t, initial, cur_cost, it, True)
     return RefineResult(R, t, initial, initial, it, False)
 

@@ -14,7 +14,7 @@ Conventions
 
 Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points static); (2) the engine
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
-minimal solver, fused Sampson scoring, a 100-row pretest for N >= 400, LO refits polished by LM on the
+minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished by LM on the
 Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
 Sampson inliers that lie in front of both cameras (re-selected each round), below 25% inliers a local
 search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
@@ -45,8 +45,9 @@ PLANAR_RATIO = 0.85
 #: the degeneracy ratios are measured on at most this many (random) inliers
 DEGENERACY_ROWS = 300
 #: cheap pre-checks skip the full rotation / homography fits when a first estimate explains less than this
-#: fraction of the ratio needed (E's rotations for pure rotation; the best 4-point homography for planarity)
+#: fraction of the ratio needed (E's rotation refitted to the inliers; the best 4-point homography)
 PRECHECK_FRACTION = 0.5
+PRECHECK_BAND = 8.0
 #: the cheirality vote (four decompositions of E, all triangulated) uses at most this many random inliers;
 #: the chosen pose then triangulates every inlier
 CHEIRALITY_ROWS = 256
@@ -58,7 +59,7 @@ REFINE_LOSS = "cauchy"
 REFINE_ITERATIONS = 10
 #: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
 FRONT_ROUNDS = 4
-#: engine pretest (rows scored first; only hypotheses plausible there are fully scored), used for N >= 4x
+#: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
 PRETEST_ROWS = 100
 #: local search after RANSAC (see _local_search): run below this inlier ratio; rounds, minimal samples per
 #: round (more at low inlier ratios, where RANSAC itself costs ~20x the search), candidates polished
@@ -190,8 +191,9 @@ def _check_scores(scores, n):
 
 
 def _default_pretest(n: int) -> int:
-    """Rows the engine pre-tests each hypothesis on (0 = off): ~100, where that is well below N."""
-    return PRETEST_ROWS if n >= 4 * PRETEST_ROWS else 0
+    """Rows the engine pre-tests each hypothesis on (0 = off): a quarter of N, at most PRETEST_ROWS, from
+    N = 200 on (measured at N = 200: 50 rows as accurate, 6-16% faster at 50-70% outliers)."""
+    return min(PRETEST_ROWS, n // 4) if n >= 200 else 0
 
 
 def _engine_options(confidence, max_iterations, scores, engine_kw):
@@ -652,15 +654,21 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     n_inl = len(idx)
     sub = idx if n_inl <= DEGENERACY_ROWS else np.sort(rng.choice(idx, DEGENERACY_ROWS, replace=False))
     thr_transfer = TRANSFER_THRESHOLD_FACTOR * thr
-    # pure rotation: E's own rotations (under pure rotation one of its two is the camera's, whatever t RANSAC
-    # picked) must explain at least half of what a rotation fit has to; only then is a rotation fitted
-    R12 = np.stack(decompose_essential(E)[:2])
-    rot_ratio = float((_rotation_transfer(R12, x1n[sub], x2n[sub]) < thr_transfer).sum(axis=1).max()
-                      / max(len(sub), 1))
+    # pure rotation: one of E's two rotations is then the camera's, to within a degree or so (t absorbs the
+    # rest), so it refitted by least squares to the bearings within PRECHECK_BAND times the band must explain
+    # at least half of what the robust rotation fit has to; only then is that fit run
+    m = max(len(sub), 1)
+    b1, b2 = _bearings(x1n[sub]), _bearings(x2n[sub])
+    d12 = _rotation_transfer(np.stack(decompose_essential(E)[:2]), x1n[sub], x2n[sub])
+    near = d12[int(np.argmax((d12 < PRECHECK_BAND * thr_transfer).sum(axis=1)))] < PRECHECK_BAND * thr_transfer
+    rot_ratio = 0.0
+    if near.sum() >= 2:
+        R_ls = _rotations_from_pairs((b2[near].T @ b1[near])[None])
+        rot_ratio = float((_rotation_transfer(R_ls, x1n[sub], x2n[sub])[0] < thr_transfer).sum() / m)
     R_rot = None
     if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
         R_rot, rot_inl = _fit_rotation(x1n[sub], x2n[sub], thr_transfer, rng)
-        rot_ratio = max(rot_ratio, rot_inl.sum() / max(len(sub), 1))
+        rot_ratio = max(rot_ratio, rot_inl.sum() / m)
     h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng,
                                 min_fraction=PRECHECK_FRACTION * PLANAR_RATIO)
     h_ratio = float(h_inl.sum() / max(len(sub), 1))

@@ -198,6 +198,23 @@ def test_pure_rotation_is_reported_with_the_rotation_and_zero_translation():
     assert r.homography_ratio > 0.85 and r.inliers[60:].mean() > 0.9 and r.inliers[:60].mean() < 0.1
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_pure_rotation_is_detected_for_any_size_angle_and_outlier_share(seed):
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(100, 1000))
+    axis = rng.normal(size=3)
+    R = rotation(np.radians(rng.uniform(0.5, 10.0)) * axis / np.linalg.norm(axis))
+    p1 = np.column_stack([rng.uniform(0, W, n), rng.uniform(0, H, n)])
+    q = (np.column_stack([p1, np.ones(n)]) @ np.linalg.inv(K).T @ R.T) @ K.T
+    p2 = q[:, :2] / q[:, 2:3] + rng.normal(0, 0.5, (n, 2))
+    p1 = p1 + rng.normal(0, 0.5, (n, 2))
+    m = int(rng.uniform(0.0, 0.5) * n)
+    p2[:m] = np.column_stack([rng.uniform(0, W, m), rng.uniform(0, H, m)])
+    r = estimate_relative_pose(p1, p2, K, seed=seed)
+    assert r.success and r.degenerate == "pure_rotation", (n, m, r.degenerate, r.info.get("rotation_ratio"))
+    assert rot_err(r.R, R) < 0.2
+
+
 def test_no_motion_is_reported_as_failure():
     rng = np.random.default_rng(11)
     p1 = np.column_stack([rng.uniform(0, W, 200), rng.uniform(0, H, 200)])
