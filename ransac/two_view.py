@@ -315,7 +315,7 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
         for _ in range(2):
             if inl.sum() < 8:
                 break
-            H2 = _homography_lstsq(p1[inl], p2[inl])
+            H2 = model.fit(data[inl])
             if H2 is None:
                 break
             new = model.residuals(np.asarray(H2)[None], data)[0] < thr_px
@@ -415,31 +415,6 @@ def _vote_rows(inl, rng):
     """Rows of the cheirality vote: the inliers, at most CHEIRALITY_ROWS of them at random (sorted)."""
     idx = np.flatnonzero(inl)
     return idx if len(idx) <= CHEIRALITY_ROWS else np.sort(rng.choice(idx, CHEIRALITY_ROWS, replace=False))
-
-
-def _hartley(x):
-    c = x.mean(axis=0)
-    d = np.sqrt(((x - c) ** 2).sum(axis=1)).mean()
-    s = np.sqrt(2.0) / d if d > 0 else 1.0
-    return (x - c) * s, np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
-
-
-def _homography_lstsq(p1, p2):
-    """Hartley-normalised DLT homography (x2 ~ H x1) from n >= 4 pixel correspondences via the 9x9 normal matrix."""
-    a, T1 = _hartley(p1)
-    b, T2 = _hartley(p2)
-    n = len(a)
-    ah = np.column_stack([a, np.ones(n)])
-    A = np.zeros((2 * n, 9))
-    A[0::2, 3:6] = -ah
-    A[0::2, 6:9] = b[:, 1:2] * ah
-    A[1::2, 0:3] = ah
-    A[1::2, 6:9] = -b[:, 0:1] * ah
-    ev, V = np.linalg.eigh(A.T @ A)
-    if not np.isfinite(ev).all() or ev[1] <= 1e-14 * max(ev[-1], 1e-300):
-        return None
-    H = np.linalg.solve(T2, V[:, 0].reshape(3, 3) @ T1)
-    return H / np.linalg.norm(H) if np.isfinite(H).all() else None
 
 
 def _failure(n, t0, message, degenerate=None, stop_reason="no_valid_model", **kw):
