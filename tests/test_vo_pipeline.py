@@ -247,3 +247,60 @@ def test_kitti_excerpt_runs_with_bounded_ate(tmp_path):
     assert s.metrics["frames"] == 30 and s.metrics["counts"]["failed"] == 0
     # ~35 m of nearly straight driving: a few centimetres after Sim(3)
     assert _ate(s) < 0.1
+
+
+def _rotation_with_slow_translation(nonkf_translation):
+    """Keyframe, then a frame rotated by 4 deg that also moved 2 cm sideways (points 5-20 m away: 0.5-2 px of
+    parallax, so the estimator calls it pure rotation; nearly exact matches, so E still has the direction);
+    ground-truth scale. Returns (result, true centre)."""
+    rng = np.random.default_rng(1)
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    X = np.c_[rng.uniform(-4, 4, 400), rng.uniform(-3, 3, 400), rng.uniform(5, 20, 400)]
+    a = np.deg2rad(4.0)
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    c = np.array([0.02, 0.0, 0.0])  # camera 2 centre in camera-1 (= world) coordinates
+
+    def project(P):
+        p = P @ K.T
+        return p[:, :2] / p[:, 2:]
+
+    x1, x2 = project(X), project((X - c) @ R.T)
+    noise = rng.normal(0, 0.01, x2.shape)
+
+    class Fixed:
+        calls = 0
+
+        def track(self, image):
+            self.calls += 1
+            if self.calls == 1:
+                return Matches.empty()
+            ids = np.arange(len(x1))
+            return Matches(x1, x2 + noise, np.zeros(len(x1)), ids, ids, len(x1))
+
+        def accept(self, keep=None):
+            pass
+
+        def skip(self):
+            pass
+
+        def current_keypoints(self):
+            return x2
+
+    T2 = np.eye(4)
+    T2[:3, :3], T2[:3, 3] = R.T, c
+    cfg = VOConfig(scale="gt", nonkf_translation=nonkf_translation,
+                   rotation_keyframe_translation=nonkf_translation)
+    vo = VisualOdometry(K, (640, 480), None, cfg, frontend=Fixed())
+    vo.process(0, 0.0, np.zeros((480, 640), np.uint8), gt_pose=np.eye(4))
+    return vo.process(1, 0.1, np.zeros((480, 640), np.uint8), gt_pose=T2), c
+
+
+def test_pure_rotation_frame_keeps_a_slow_translation():
+    """A frame the estimator calls pure rotation still gets E's translation direction, scaled (here by the
+    ground-truth step): its centre lands near the true one instead of staying at the keyframe."""
+    r, c = _rotation_with_slow_translation(True)
+    assert r.status == "pure_rotation"
+    assert np.linalg.norm(r.T_world_cam[:3, 3] - c) < 0.3 * np.linalg.norm(c)
+    r0, _ = _rotation_with_slow_translation(False)
+    assert r0.status == "pure_rotation"
+    np.testing.assert_allclose(r0.T_world_cam[:3, 3], 0.0, atol=1e-12)

@@ -110,3 +110,77 @@ def test_bucketing_respects_existing_tracks():
     keep = bucket_select(pts, np.ones(3), (100, 100), (2, 2), per_cell=3, existing=np.array([[10.5, 10.0]]),
                          min_distance=8.0)
     assert keep.tolist() == [2]
+
+
+def _pair_inputs(Ta, Tb, P):
+    """What the loop hands TrackMapScale.update for the keyframe pair a -> b: (R, unit t, x_a, x_b, unit-baseline
+    points in frame a, true length)."""
+    R, t, length = _rel(Ta, Tb)
+    x_a, X_a = _observe(Ta, P)
+    x_b, _ = _observe(Tb, P)
+    return R, t, x_a, x_b, X_a / length, length
+
+
+def _chain(sc, T, P, ids):
+    """Feed the pairs T[0] -> T[1] -> ... (exact poses) to ``sc``; returns the scales."""
+    out = []
+    for k in range(1, len(T)):
+        R, t, x_a, x_b, X, _ = _pair_inputs(T[k - 1], T[k], P)
+        T_kf = T[k - 1].copy()
+        T_kf[:3, 3] = T_kf[:3, 3] / np.linalg.norm(T[1][:3, 3] - T[0][:3, 3])  # map units: first step = 1
+        s, _ = sc.update(T_world_kf=T_kf, R=R, t=t, xn_ref=x_a, xn_cur=x_b, ids=ids, f=700.0, points=X,
+                         points_index=np.arange(len(P)))
+        out.append(s)
+    return out
+
+
+def _street(seed, n=300):
+    rng = np.random.default_rng(seed)
+    return np.c_[rng.choice([-1, 1], n) * rng.uniform(3, 15, n), rng.uniform(-4, 1.5, n), rng.uniform(8, 30, n)]
+
+
+def test_unlinked_pair_keeps_the_scene_depth_not_the_last_baseline():
+    """All tracks lost (new ids, e.g. after a long pure rotation): the next pair's baseline comes from the
+    median scene depth of the last measured pair, so a step twice as long is found (about) twice as long;
+    without the prior it repeats the last baseline."""
+    P = _street(3)
+    T = _camera_path([1.0, 1.0, 2.0], 0.0)
+    for prior in (True, False):
+        sc = TrackMapScale()
+        sc.depth_prior = prior
+        s = _chain(sc, T[:3], P, np.arange(len(P)))
+        np.testing.assert_allclose(s, [1.0, 1.0], rtol=1e-6)
+        sc.break_chain()
+        R, t, x_a, x_b, X, length = _pair_inputs(T[2], T[3], P)
+        T_kf = T[2].copy()
+        s3, _ = sc.update(T_world_kf=T_kf, R=R, t=t, xn_ref=x_a, xn_cur=x_b, ids=np.arange(len(P)) + 10_000,
+                          f=700.0, points=X, points_index=np.arange(len(P)))
+        if prior:
+            assert sc.last_source == "depth_prior"
+            # scene depth seen from the third keyframe is ~1 step shorter than from the second: within 15 %
+            assert abs(s3 / 2.0 - 1.0) < 0.15, s3
+        else:
+            assert sc.last_source == "last" and abs(s3 - 1.0) < 1e-9
+
+
+def test_pairwise_chain_keeps_points_in_the_chosen_scale():
+    """When the map gives the scale and the pairwise chain could not measure (broken after a pure-rotation
+    keyframe), its stored points follow the chosen scale, not its own fallback (the last baseline)."""
+    P = _street(4)
+    T = _camera_path([1.0, 1.5, 1.2], 0.0)
+    for rescale in (True, False):
+        sc = TrackMapScale()
+        sc.rescale_pairwise = rescale
+        _chain(sc, T[:3], P, np.arange(len(P)))
+        sc.pairwise.break_chain()
+        R, t, x_a, x_b, X, _ = _pair_inputs(T[2], T[3], P)
+        unit = np.linalg.norm(T[1][:3, 3] - T[0][:3, 3])
+        T_kf = T[2].copy()
+        T_kf[:3, 3] /= unit
+        s, _ = sc.update(T_world_kf=T_kf, R=R, t=t, xn_ref=x_a, xn_cur=x_b, ids=np.arange(len(P)), f=700.0,
+                         points=X, points_index=np.arange(len(P)))
+        assert sc.last_source == "map" and abs(s - 1.2) < 1e-6
+        # the stored pairwise points: the last pair's points in the new keyframe's frame, in map units
+        _, Xc = _observe(T[3], P)
+        err = np.max(np.abs(sc.pairwise._pts / (Xc[sc.pairwise._ids] / unit) - 1.0))
+        assert (err < 1e-6) if rescale else (err > 0.2)

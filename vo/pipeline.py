@@ -48,6 +48,20 @@ class VOConfig:
     min_inliers: int = 12
     min_inlier_ratio: float = 0.25
     min_cheirality_ratio: float = 0.5
+    # frames skipped for low parallax still get a pose of their own: the two-view estimate against the
+    # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept); below this
+    # median flow (px) the keyframe pose is kept as before. None: always keep the keyframe pose
+    skip_pose_min_flow_px: float | None = 0.5
+    # frames off the keyframe chain that the estimator calls pure rotation (a rotation explains the
+    # matches as well as E: little parallax, not necessarily no translation) take the translation direction
+    # from E's decomposition and its length from the scale mode (ground truth / map points), so a slow
+    # translation is not dropped; a truly static camera gets length ~0. False: rotation only, as before
+    nonkf_translation: bool = True
+    rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
+    nonkf_rotation: str = "E"  # rotation of those frames: "E" (with its translation) or "rotation" (rotation-only fit)
+    # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
+    # keeps the median scene depth (TrackMapScale.depth_prior); False: the last baseline is repeated
+    scale_depth_prior: bool = True
     rotation_keyframe_deg: float = 10.0  # pure rotation beyond this (from the keyframe) starts a keyframe
     max_points_world: int = 400  # triangulated points per frame handed out for display
     seed: int | None = 0
@@ -82,6 +96,7 @@ class PoseEstimate:
     num_iterations: int = 0
     cheirality_count: int = 0
     degenerate: str | None = None
+    E: np.ndarray | None = None  # the essential matrix (also when ``degenerate`` is "pure_rotation")
     points3d: np.ndarray | None = None  # (M, 3) keyframe frame, |t| = 1
     points3d_index: np.ndarray | None = None  # (M,) indices into the matches
 
@@ -160,6 +175,7 @@ def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.nd
         inliers=inl, num_inliers=int(r.num_inliers), num_iterations=int(r.num_iterations),
         cheirality_count=int(getattr(r, "cheirality_count", r.num_inliers) or 0),
         degenerate=getattr(r, "degenerate", None),
+        E=None if getattr(r, "E", None) is None else np.asarray(r.E, dtype=np.float64),
         points3d=None if getattr(r, "points3d", None) is None else np.asarray(r.points3d, dtype=np.float64),
         points3d_index=None if getattr(r, "points3d_index", None) is None else np.asarray(r.points3d_index),
     )
@@ -221,8 +237,12 @@ class VisualOdometry:
         self.frontend = frontend or make_frontend(self.cfg.frontend, self.K, self.image_size, dist,
                                                   **self.cfg.frontend_options)
         self.rng = np.random.default_rng(self.cfg.seed)
+        # off-chain estimates (frames that do not become keyframes) draw from their own stream, so that
+        # estimating them leaves the keyframe chain's random draws, and so its poses, unchanged
+        self.rng_offchain = np.random.default_rng(None if self.cfg.seed is None else [int(self.cfg.seed), 1])
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
         self.tri_scale = TrackMapScale()
+        self.tri_scale.depth_prior = bool(self.cfg.scale_depth_prior)
         self.last_scale = 1.0
         self._started = False
         self._initialised = False  # a first pair with enough parallax has been accepted
@@ -267,10 +287,10 @@ class VisualOdometry:
             self.tri_scale.break_chain()
         return res
 
-    def _estimate(self, m: Matches) -> PoseEstimate:
+    def _estimate(self, m: Matches, rng: np.random.Generator | None = None) -> PoseEstimate:
         if self.cfg.estimator == "opencv":
             return estimate_opencv_baseline(m.ref, m.cur, self.K, self.cfg)
-        return estimate_ours(m.ref, m.cur, self.K, m.scores, self.cfg, self.rng)
+        return estimate_ours(m.ref, m.cur, self.K, m.scores, self.cfg, self.rng if rng is None else rng)
 
     def _points(self, est: PoseEstimate, m: Matches):
         """Triangulated inlier points (keyframe frame, |t| = 1) and their match indices."""
@@ -303,6 +323,94 @@ class VisualOdometry:
         return self.tri_scale.update(T_world_kf=self._kf_T, R=est.R, t=est.t, xn_ref=_normalise(m.ref[inl], self.K),
                                      xn_cur=_normalise(m.cur[inl], self.K), ids=m.cur_ids[inl],
                                      f=0.5 * (self.K[0, 0] + self.K[1, 1]), points=X[keep], points_index=pidx[keep])
+
+    def _rotation_translation(self, est: PoseEstimate, m: Matches):
+        """(R, unit t) of a "pure rotation" estimate from its essential matrix, or None. The rotation-only
+        model explains such matches within the threshold, but a slow translation still shows in E (mostly
+        through the few near points, which the rotation's inlier set leaves out: so E's own Sampson inliers
+        vote the cheirality, <= 256 of them); its length comes from the scale mode (~0 for a static camera)."""
+        E = est.E
+        if E is None or not np.all(np.isfinite(E)):
+            return None
+        from ransac.geometry import choose_pose
+
+        x1 = _normalise(m.ref, self.K)
+        x2 = _normalise(m.cur, self.K)
+        h1 = np.c_[x1, np.ones(len(x1))]
+        h2 = np.c_[x2, np.ones(len(x2))]
+        Ex1 = h1 @ E.T
+        Etx2 = h2 @ E
+        num = np.einsum("ij,ij->i", h2, Ex1) ** 2
+        den = Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2
+        thr = self.cfg.threshold / (0.5 * (self.K[0, 0] + self.K[1, 1]))
+        idx = np.flatnonzero(num < thr * thr * np.maximum(den, 1e-300))
+        if idx.size < self.cfg.min_inliers:
+            return None
+        if idx.size > 256:
+            idx = idx[np.linspace(0, idx.size - 1, 256).astype(np.int64)]
+        try:
+            R, t, front = choose_pose(E, x1[idx], x2[idx])
+        except Exception:
+            return None
+        if front.sum() < self.cfg.min_cheirality_ratio * idx.size:
+            return None
+        R_use = R if self.cfg.nonkf_rotation == "E" else est.R
+        return R_use, t / max(np.linalg.norm(t), 1e-300)
+
+    def _offchain_scale(self, est: PoseEstimate, m: Matches, R, t, gt_pose, depth) -> float | None:
+        """Length of kf -> cur for a frame that does not become a keyframe (no state changes)."""
+        mode = self.cfg.scale
+        if mode == "gt":
+            return gt_step_scale(self._kf_gt, gt_pose)
+        if mode == "depth":
+            if est.degenerate == "pure_rotation":
+                return None
+            X, idx = self._points(est, m)
+            return depth_scale(self._kf_depth, m.ref[idx], X)
+        if mode == "triangulation":
+            inl = np.flatnonzero(est.inliers)
+            return self.tri_scale.measure(T_world_kf=self._kf_T, R=R, t=t, xn_cur=_normalise(m.cur[inl], self.K),
+                                          ids=m.cur_ids[inl], f=0.5 * (self.K[0, 0] + self.K[1, 1]))
+        return None  # "none": unit steps are per keyframe pair
+
+    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray:
+        """Pose of a "pure rotation" frame that keeps its keyframe: the rotation, plus E's translation
+        direction scaled by the scale mode when ``nonkf_translation`` (else, or without a length, none)."""
+        if self.cfg.nonkf_translation:
+            rt = self._rotation_translation(est, m)
+            if rt is not None:
+                s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
+                if s is not None:
+                    res.scale = s
+                    return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
+        return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+
+    def _skipped_pose(self, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray | None:
+        """Pose of a frame that stays off the keyframe chain (low parallax): kf -> cur estimated like a
+        keyframe pair and scaled by the scale mode, without touching the keyframe, map or scale chain.
+        None when it cannot be estimated reliably (then the caller keeps the keyframe pose)."""
+        try:
+            est = self._estimate(m, self.rng_offchain)
+        except Exception:
+            return None
+        if not est.success or est.degenerate == "no_motion":
+            return None
+        need = max(self.cfg.min_inliers, int(np.ceil(self.cfg.min_inlier_ratio * len(m))))
+        if est.num_inliers < need:
+            return None
+        res.iterations, res.num_inliers = est.num_iterations, est.num_inliers
+        res.inlier_ratio = est.num_inliers / max(len(m), 1)
+        res.inlier_mask = est.inliers if est.inliers.shape[0] == len(m) else None
+        if est.degenerate == "pure_rotation":
+            return self._rotation_pose(est, m, gt_pose, depth, res)
+        if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
+            return None
+        t = est.t / max(np.linalg.norm(est.t), 1e-300)
+        s = self._offchain_scale(est, m, est.R, t, gt_pose, depth)
+        if s is None:  # "none", or no measurement: rotation only
+            return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+        res.scale = s
+        return self._kf_T @ _inv(_pose(est.R, s * t))
 
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -352,6 +460,12 @@ class VisualOdometry:
                 (", waiting for the first pair" if waiting else "") + ")"
             res.T_world_cam = self._kf_T.copy()
             res.scale = self.last_scale
+            mf = self.cfg.skip_pose_min_flow_px
+            if not waiting and mf is not None and res.median_flow >= mf:
+                T = self._skipped_pose(m, gt_pose, depth, res)
+                if T is not None:
+                    res.T_world_cam = T
+                    res.message += "; pose estimated against the keyframe, keyframe kept"
             self.frontend.skip()
             return self._finish(res, t0)
         try:
@@ -387,12 +501,15 @@ class VisualOdometry:
             if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features:
                 res.keyframe = True
                 res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
+                if self.cfg.rotation_keyframe_translation:
+                    res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
                 self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
                 self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
                 # the tracks' world points stay valid (the camera centre did not move); pair points do not
                 self.tri_scale.pairwise.break_chain()
             else:
                 res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
+                res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
                 self.frontend.skip()
             return self._finish(res, t0)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:

@@ -182,12 +182,16 @@ class TrackMapScale:
     triangulated points, else to the last scale. Memory: only tracks alive in the newest keyframe.
     """
 
+    max_weight_ratio = 1e9  # cap of a point's weight in the resection's least squares (x median weight)
+    # the pairwise chain keeps this pair's points in the scale finally chosen (map, pairwise or prior), not
+    # in its own candidate's: otherwise its next distance ratio is off by their quotient
+    rescale_pairwise = True
+
     def __init__(self, *, min_points: int = 15, min_parallax_deg: float = 1.0, max_depth: float = 150.0,
                  min_depth: float = 0.5, inlier_px: float = 2.0, min_support: float = 0.3):
         self.min_points = int(min_points)
         self.min_depth = float(min_depth)  # in units of the last baseline
         self.min_support = float(min_support)
-        self.max_weight_ratio = 1e9
         self.min_parallax_deg = float(min_parallax_deg)
         self.max_depth = float(max_depth)
         self.inlier_px = float(inlier_px)
@@ -195,6 +199,11 @@ class TrackMapScale:
         self.last_scale = 1.0
         self.started = False
         self.last_source = "first"
+        # when no tracked point links a pair to the earlier ones (e.g. after a long pure rotation lost every
+        # track), its baseline is set so that its points' median depth equals the last measured median scene
+        # depth (scene-depth continuity), instead of repeating the last baseline. False: last baseline
+        self.depth_prior = True
+        self._depth_ref = None  # median depth of the last measured pair's own points (map units)
         self._clear()
 
     def _clear(self):
@@ -247,6 +256,42 @@ class TrackMapScale:
             s = float(np.sum(w[inl] * ee[inl] * si[inl]) / np.sum(w[inl] * ee[inl]))
         return s if np.isfinite(s) and s > 0 else None
 
+    def measure(self, *, T_world_kf, R, t, xn_cur, ids, f) -> float | None:
+        """Baseline of kf -> cur from the map points alone, without changing any state (None: too few).
+
+        For frames that do not become keyframes (too little parallax): their pose is placed between
+        keyframes, the map and the chain stay as they are.
+        """
+        if not self.started or self._ids.size == 0:
+            return None
+        R = np.asarray(R, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64).ravel()
+        t = t / max(np.linalg.norm(t), 1e-300)
+        ids = np.asarray(ids, dtype=np.int64)
+        Rk, Ck = T_world_kf[:3, :3], T_world_kf[:3, 3]
+        pos = np.clip(np.searchsorted(self._ids, ids), 0, self._ids.size - 1)
+        have = self._ids[pos] == ids
+        have[have] = np.isfinite(self._P[pos[have], 0]) & (self._b[pos[have]] >= self.min_parallax_deg)
+        if have.sum() < self.min_points:
+            return None
+        X_kf = (self._P[pos[have]] - Ck) @ Rk
+        front = (X_kf[:, 2] > self.min_depth * self.last_scale) & (X_kf[:, 2] < self.max_depth * self.last_scale)
+        if front.sum() < self.min_points:
+            return None
+        return self._resect(X_kf[front], R, t, xn_cur[have][front], f, self._b[pos[have]][front])
+
+    def _pair_depth(self, points, R, t, min_parallax_deg: float = 0.3) -> float | None:
+        """Median depth (keyframe frame, unit baseline) of a pair's own triangulated points, or None."""
+        if points is None:
+            return None
+        P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        ok = np.isfinite(P).all(axis=1) & (P[:, 2] > 0)
+        ok[ok] = parallax_deg(P[ok], R, t) >= min_parallax_deg
+        if ok.sum() < self.min_points:
+            return None
+        z = float(np.median(P[ok, 2]))
+        return z if z > 0 else None
+
     def update(self, *, T_world_kf, R, t, xn_ref, xn_cur, ids, f, points=None, points_index=None):
         """Scale of the pair kf -> cur and the map update; returns (scale, measured).
 
@@ -283,9 +328,15 @@ class TrackMapScale:
                 sp, mp = self.pairwise.update(R, t, points, ids[points_index], ids[points_index])
                 if s is None and mp:
                     s, measured, self.last_source = sp, True, "pairwise"
+            if s is None and self.depth_prior and self._depth_ref is not None:
+                zs = self._pair_depth(points, R, t)
+                if zs is not None:
+                    s, self.last_source = self._depth_ref / zs, "depth_prior"
             if s is None:
                 s, self.last_source = self.last_scale, "last"
             self.pairwise.last_scale = s
+            if self.rescale_pairwise and points is not None and self.pairwise._pts is not None and sp > 0:
+                self.pairwise._pts = self.pairwise._pts * (s / sp)  # its points in the chosen scale
         self.last_scale = float(s)
         # map update: add new tracks (first seen in the keyframe), re-triangulate all from their first view
         Rc = Rk @ R.T
@@ -304,4 +355,8 @@ class TrackMapScale:
         order = np.argsort(ids_all, kind="stable")
         self._ids, self._c0, self._r0 = ids_all[order], np.ascontiguousarray(c0[order]), r0[order]
         self._P, self._b = X[order], np.where(good, par, 0.0)[order]
+        if measured and self.last_source != "depth_prior":
+            zs = self._pair_depth(points, R, t)
+            if zs is not None:
+                self._depth_ref = s * zs
         return float(s), measured
