@@ -276,6 +276,18 @@ def _cheirality_votes(R, t, x1n, x2n):
 
 
 @nb.njit(cache=True, nogil=True)
+def sampson_terms(E, u1, v1, u2, v2):
+    """(e, den) of one correspondence: e = x2^T E x1 and den = (E x1)_0^2 + (E x1)_1^2 + (E^T x2)_0^2 +
+    (E^T x2)_1^2, so the Sampson distance is |e| / sqrt(den) (compiled helper of the fused kernels)."""
+    a0 = E[0, 0] * u1 + E[0, 1] * v1 + E[0, 2]
+    a1 = E[1, 0] * u1 + E[1, 1] * v1 + E[1, 2]
+    a2 = E[2, 0] * u1 + E[2, 1] * v1 + E[2, 2]
+    b0 = E[0, 0] * u2 + E[1, 0] * v2 + E[2, 0]
+    b1 = E[0, 1] * u2 + E[1, 1] * v2 + E[2, 1]
+    return u2 * a0 + v2 * a1 + a2, a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+
+
+@nb.njit(cache=True, nogil=True)
 def front_inlier_cost(R, t, x1n, x2n, thr):
     """MSAC cost with cheirality of the pose (R, t): sum over points of r^2 for Sampson inliers (r < thr,
     E = [t]x R) that triangulate in front of both cameras (parallel rays count as in front), thr^2 for
@@ -294,13 +306,7 @@ def front_inlier_cost(R, t, x1n, x2n, thr):
     cost = 0.0
     for i in range(n):
         u1, v1, u2, v2 = x1n[i, 0], x1n[i, 1], x2n[i, 0], x2n[i, 1]
-        a0 = E[0, 0] * u1 + E[0, 1] * v1 + E[0, 2]
-        a1 = E[1, 0] * u1 + E[1, 1] * v1 + E[1, 2]
-        a2 = E[2, 0] * u1 + E[2, 1] * v1 + E[2, 2]
-        b0 = E[0, 0] * u2 + E[1, 0] * v2 + E[2, 0]
-        b1 = E[0, 1] * u2 + E[1, 1] * v2 + E[2, 1]
-        e = u2 * a0 + v2 * a1 + a2
-        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        e, den = sampson_terms(E, u1, v1, u2, v2)
         r2 = e * e / den if den > 0.0 else np.inf
         if not r2 < t2:
             cost += t2

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ransac.geometry import sampson_terms
+
 __all__ = ["refine_relative_pose", "RefineResult", "sampson_residuals", "skew", "so3_exp"]
 
 
@@ -127,14 +129,7 @@ def _cost_kernel(E, x1, x2, s2, code, pw):
     weighted = pw.shape[0] == x1.shape[0]
     total = 0.0
     for i in range(x1.shape[0]):
-        u1, v1, u2, v2 = x1[i, 0], x1[i, 1], x2[i, 0], x2[i, 1]
-        a0 = E[0, 0] * u1 + E[0, 1] * v1 + E[0, 2]
-        a1 = E[1, 0] * u1 + E[1, 1] * v1 + E[1, 2]
-        a2 = E[2, 0] * u1 + E[2, 1] * v1 + E[2, 2]
-        b0 = E[0, 0] * u2 + E[1, 0] * v2 + E[2, 0]
-        b1 = E[0, 1] * u2 + E[1, 1] * v2 + E[2, 1]
-        c = u2 * a0 + v2 * a1 + a2
-        d = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        c, d = sampson_terms(E, x1[i, 0], x1[i, 1], x2[i, 0], x2[i, 1])
         if d < 1e-300:
             d = 1e-300
         rho, _ = _rho_w(c * c / d, s2, code)

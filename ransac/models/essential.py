@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ransac.geometry import sampson_score_kernel
+from ransac.geometry import sampson_score_kernel, sampson_terms
 from ransac.models._pairs import PointPairRows
 
 _SOLVERS = ("5pt", "8pt")
@@ -87,14 +87,7 @@ def sampson_residuals_kernel(Es, x1, x2):
     for m in range(M):
         E = Es[m]
         for i in range(N):
-            u1, v1, u2, v2 = x1[i, 0], x1[i, 1], x2[i, 0], x2[i, 1]
-            a0 = E[0, 0] * u1 + E[0, 1] * v1 + E[0, 2]
-            a1 = E[1, 0] * u1 + E[1, 1] * v1 + E[1, 2]
-            a2 = E[2, 0] * u1 + E[2, 1] * v1 + E[2, 2]
-            b0 = E[0, 0] * u2 + E[1, 0] * v2 + E[2, 0]
-            b1 = E[0, 1] * u2 + E[1, 1] * v2 + E[2, 1]
-            e = u2 * a0 + v2 * a1 + a2
-            den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+            e, den = sampson_terms(E, x1[i, 0], x1[i, 1], x2[i, 0], x2[i, 1])
             out[m, i] = abs(e) / np.sqrt(den) if den > 0.0 else np.inf
     return out
 
