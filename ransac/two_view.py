@@ -16,7 +16,7 @@ Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points sta
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
 minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished by LM on the
 Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
-Sampson inliers that lie in front of both cameras (re-selected each round), below 25% inliers a local
+Sampson inliers that lie in front of both cameras (re-selected each round), below 35% inliers a local
 search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
 inlier behind a camera counted as an outlier, never worse than the RANSAC model's; (4) degeneracy: a rotation-only model and a homography fitted to the
 inliers (pure rotation -> R from the rotation, t = 0; planar -> reported, the E pose kept); (5)
@@ -61,15 +61,9 @@ REFINE_ITERATIONS = 10
 FRONT_ROUNDS = 4
 #: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
 PRETEST_ROWS = 100
-#: local search after RANSAC (see _local_search): run below this inlier ratio; rounds, minimal samples per
-#: round (more at low inlier ratios, where RANSAC itself costs ~20x the search), candidates polished
-SEARCH_MAX_INLIER_RATIO = 0.25
-SEARCH_ROUNDS = 3
-SEARCH_SAMPLES = 50
-SEARCH_SAMPLES_LOW = 200
-SEARCH_RATIO_SPLIT = 0.4
-SEARCH_SAMPLES_VERY_LOW = 400
-SEARCH_RATIO_SPLIT_VERY_LOW = 0.25
+#: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this ratio,
+#: minimal samples per round, rounds); none above the last ratio (measured: no gain there, only time)
+SEARCH_TIERS = ((0.25, 400, 3), (0.35, 80, 1))
 SEARCH_POLISH = 2
 SEARCH_BAND = 4.0
 SEARCH_SAMPLE_BAND = 1.0
@@ -380,14 +374,16 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
     from ransac.sampling import floyd_sample
 
     improved_rounds = 0
-    for _ in range(SEARCH_ROUNDS):
+    # low inlier ratios: RANSAC saw few all-inlier samples, so the search draws more
+    ratio = _sampson_inliers(skew(t) @ R, x1n, x2n, thr).mean()
+    tier = [tr for tr in SEARCH_TIERS if ratio < tr[0]]
+    if not tier:
+        return cost, R, t, 0
+    _, n_samples, rounds = tier[0]
+    for _ in range(rounds):
         idx = np.flatnonzero(_sampson_inliers(skew(t) @ R, x1n, x2n, SEARCH_SAMPLE_BAND * thr))
         if len(idx) < 2 * model.sample_size:
             break
-        # low inlier ratios: RANSAC saw few all-inlier samples, so the search draws more
-        n_samples = (SEARCH_SAMPLES if len(idx) >= SEARCH_RATIO_SPLIT * len(x1n) else
-                     SEARCH_SAMPLES_LOW if len(idx) >= SEARCH_RATIO_SPLIT_VERY_LOW * len(x1n) else
-                     SEARCH_SAMPLES_VERY_LOW)
         samples = idx[floyd_sample(rng, len(idx), model.sample_size, n_samples)]
         Es, _ = model.minimal_fit(data, samples)
         if len(Es) == 0:
@@ -611,8 +607,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         cost0, _ = _front_cost(R, t, x1n, x2n, thr)
         R, t, cost1 = _polish_front(R, t, x1n, x2n, thr)
         cost, rounds = cost1, 0
-        if inl.mean() < SEARCH_MAX_INLIER_RATIO:  # measured: no gain (only time) with fewer outliers
-            cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng)
+        cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new
