@@ -304,3 +304,54 @@ def test_pure_rotation_frame_keeps_a_slow_translation():
     r0, _ = _rotation_with_slow_translation(False)
     assert r0.status == "pure_rotation"
     np.testing.assert_allclose(r0.T_world_cam[:3, 3], 0.0, atol=1e-12)
+
+
+def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
+    """Keyframe, a forward step of 1 m (a keyframe pair), then a frame that moved 1 cm further (< 0.5 px:
+    no estimate at all): with ground-truth scale it moves 1 cm along the last direction of motion instead
+    of staying at the keyframe (skip_motion_prior=False)."""
+    rng = np.random.default_rng(2)
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    X = np.c_[rng.uniform(-8, 8, 400), rng.uniform(-4, 4, 400), rng.uniform(10, 40, 400)]
+    centres = [np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.01])]
+
+    def project(P):
+        p = P @ K.T
+        return p[:, :2] / p[:, 2:]
+
+    views = [project(X - c) for c in centres]
+
+    class Fixed:
+        calls = 0
+        kf = 0
+
+        def track(self, image):
+            self.calls += 1
+            if self.calls == 1:
+                return Matches.empty()
+            ids = np.arange(len(X))
+            cur = views[self.calls - 1] + rng.normal(0, 0.05, views[0].shape)
+            return Matches(views[self.kf], cur, np.zeros(len(X)), ids, ids, len(X))
+
+        def accept(self, keep=None):
+            self.kf = max(self.calls - 1, 0)
+
+        def skip(self):
+            pass
+
+        def current_keypoints(self):
+            return views[self.kf]
+
+    out = {}
+    for prior in (True, False):
+        vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="gt", skip_motion_prior=prior), frontend=Fixed())
+        gts = []
+        for c in centres:
+            T = np.eye(4)
+            T[:3, 3] = c
+            gts.append(T)
+        rs = [vo.process(i, 0.1 * i, np.zeros((480, 640), np.uint8), gt_pose=gts[i]) for i in range(3)]
+        assert rs[1].status == "ok" and rs[2].status == "low_parallax"
+        out[prior] = rs[2].T_world_cam[:3, 3]
+    assert np.linalg.norm(out[True] - centres[2]) < 2e-3
+    np.testing.assert_allclose(out[False], out[True] - np.array([0, 0, 0.01]), atol=2e-3)

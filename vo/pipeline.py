@@ -57,6 +57,9 @@ class VOConfig:
     # from E's decomposition and its length from the scale mode (ground truth / map points), so a slow
     # translation is not dropped; a truly static camera gets length ~0. False: rotation only, as before
     nonkf_translation: bool = True
+    # low-parallax frames without a usable estimate (the estimator saw no motion) move along the last
+    # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
+    skip_motion_prior: bool = True
     rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
     nonkf_rotation: str = "E"  # rotation of those frames: "E" (with its translation) or "rotation" (rotation-only fit)
     # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
@@ -67,6 +70,7 @@ class VOConfig:
     seed: int | None = 0
     cv_threads: int | None = 1  # cv2.setNumThreads during a run (None: leave OpenCV's setting); LK on
     # ~1000 points is too small to gain from a thread pool, which on a shared 2-core machine only adds waits
+    prosac: bool = True  # PROSAC ordered by match quality (the front end's scores); False: uniform sampling
     frontend_options: dict = field(default_factory=dict)
     # extra keywords for ransac.ransac (via the two-view API). Local optimisation off: in the loop the
     # inlier ratio is ~0.9 and RANSAC stops after a few samples; LO cost ~3 ms of ~10 ms per estimate
@@ -165,7 +169,8 @@ def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.nd
     from ransac import estimate_relative_pose
 
     r = estimate_relative_pose(ref, cur, K, threshold=cfg.threshold, confidence=cfg.confidence,
-                               max_iterations=cfg.max_iterations, solver=cfg.solver, scores=scores,
+                               max_iterations=cfg.max_iterations, solver=cfg.solver,
+                               scores=scores if cfg.prosac else None,
                                refine=cfg.refine, seed=rng, **cfg.engine_options)
     inl = np.asarray(r.inliers, dtype=bool) if r.inliers is not None else np.zeros(len(ref), dtype=bool)
     return PoseEstimate(
@@ -253,6 +258,7 @@ class VisualOdometry:
         self._kf_depth = None
         self._kf_index = -1
         self._kf_features = 0
+        self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
 
     # -- helpers -----------------------------------------------------------------------------------------
     def _finish(self, res: FrameResult, t0: float) -> FrameResult:
@@ -385,6 +391,25 @@ class VisualOdometry:
                     return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
         return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
 
+    def _motion_prior_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
+        """Pose of a low-parallax frame with no usable estimate (too little motion for one): the keyframe's
+        rotation, moved along the last keyframe pair's direction of motion (same direction in the camera
+        frame) by the scale mode's length (ground-truth step / map resection, ~0 when static)."""
+        d = self._motion_dir
+        if d is None:
+            return None
+        mode = self.cfg.scale
+        s = None
+        if mode == "gt":
+            s = gt_step_scale(self._kf_gt, gt_pose)
+        elif mode == "triangulation" and len(m):
+            s = self.tri_scale.measure(T_world_kf=self._kf_T, R=np.eye(3), t=-d, xn_cur=_normalise(m.cur, self.K),
+                                       ids=m.cur_ids, f=0.5 * (self.K[0, 0] + self.K[1, 1]))
+        if s is None:
+            return None
+        res.scale = s
+        return self._kf_T @ _inv(_pose(np.eye(3), -s * d))
+
     def _skipped_pose(self, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray | None:
         """Pose of a frame that stays off the keyframe chain (low parallax): kf -> cur estimated like a
         keyframe pair and scaled by the scale mode, without touching the keyframe, map or scale chain.
@@ -461,11 +486,17 @@ class VisualOdometry:
             res.T_world_cam = self._kf_T.copy()
             res.scale = self.last_scale
             mf = self.cfg.skip_pose_min_flow_px
+            T = None
             if not waiting and mf is not None and res.median_flow >= mf:
                 T = self._skipped_pose(m, gt_pose, depth, res)
                 if T is not None:
-                    res.T_world_cam = T
                     res.message += "; pose estimated against the keyframe, keyframe kept"
+            if T is None and not waiting and self.cfg.skip_motion_prior:
+                T = self._motion_prior_pose(m, gt_pose, res)
+                if T is not None:
+                    res.message += "; moved along the last direction of motion, keyframe kept"
+            if T is not None:
+                res.T_world_cam = T
             self.frontend.skip()
             return self._finish(res, t0)
         try:
@@ -523,6 +554,7 @@ class VisualOdometry:
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
         T_cur_kf = _pose(est.R, s * t)
         res.T_world_cam = self._kf_T @ _inv(T_cur_kf)
+        self._motion_dir = -(est.R.T @ t)  # direction of motion in the keyframe's camera frame
         if X.shape[0]:
             step = max(1, X.shape[0] // self.cfg.max_points_world)
             Xs = X[::step] * s
