@@ -16,7 +16,7 @@ Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points sta
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
 minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished by LM on the
 Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
-Sampson inliers that lie in front of both cameras (re-selected each round), below 35% inliers a local
+Sampson inliers at 2x the threshold that lie in front of both cameras (re-selected each round), below 35% inliers a local
 search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
 inlier behind a camera counted as an outlier, never worse than the RANSAC model's; (4) degeneracy: a rotation-only model and a homography fitted to the
 inliers (pure rotation -> R from the rotation, t = 0; planar -> reported, the E pose kept); (5)
@@ -59,6 +59,11 @@ REFINE_LOSS = "cauchy"
 REFINE_ITERATIONS = 10
 #: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
 FRONT_ROUNDS = 4
+#: ... and it stops once a round lowers that cost by less than this fraction
+FRONT_MIN_GAIN = 1e-3
+#: the refinement's rows (and the cost it compares) use this multiple of the threshold; the robust loss keeps
+#: scale = threshold. The tails of the inlier noise (~16% of the inliers at sigma = thr / 2) then still count
+FRONT_BAND = 2.0
 #: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
 PRETEST_ROWS = 100
 #: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this ratio,
@@ -344,20 +349,25 @@ def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):
     """
     from ransac.refine_pose import refine_relative_pose
 
+    scale = thr
+    thr = FRONT_BAND * thr
     cost, use = _front_cost(R, t, x1n, x2n, thr)
     prev = None
     for _ in range(rounds):
         if len(use) < 5 or (prev is not None and np.array_equal(use, prev)):
             break
         prev = use
-        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=thr, loss=REFINE_LOSS,
+        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=scale, loss=REFINE_LOSS,
                                   max_iterations=REFINE_ITERATIONS)
         if not rr.improved:
             break
         c, u = _front_cost(rr.R, rr.t, x1n, x2n, thr)
         if c > cost:
             break
+        converged = cost - c <= FRONT_MIN_GAIN * cost
         R, t, cost, use = rr.R, rr.t, c, u
+        if converged:
+            break
     return R, t, cost
 
 
@@ -604,7 +614,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         t_ref = time.perf_counter()
         vote = _vote_rows(inl, rng)
         R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
-        cost0, _ = _front_cost(R, t, x1n, x2n, thr)
+        cost0, _ = _front_cost(R, t, x1n, x2n, FRONT_BAND * thr)
         R, t, cost1 = _polish_front(R, t, x1n, x2n, thr)
         cost, rounds = cost1, 0
         cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng)
