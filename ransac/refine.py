@@ -176,7 +176,8 @@ def local_optimize(model, data: np.ndarray, params: np.ndarray, threshold: float
 
     Refit ``model.fit`` on the rows within t_k of the current estimate, with t_k going
     geometrically from LO_START * t down to t in LO_STEPS steps, then at most
-    LO_FINAL_ITERATIONS further refits at t while the cost improves. Every refit is
+    LO_FINAL_ITERATIONS further refits at t while the cost improves. A model may set its own
+    ``lo_factors`` (the t_k / t) and ``lo_final_iterations`` (e.g. when its fit is already iterative). Every refit is
     scored at t with the engine's scoring; the best one is returned (``improved`` says
     whether it beat ``params``). Work is capped at LO_STEPS + LO_FINAL_ITERATIONS fits.
     ``info`` of the result holds ``residuals`` (of the returned parameters) and, when a refit
@@ -187,7 +188,10 @@ def local_optimize(model, data: np.ndarray, params: np.ndarray, threshold: float
     best_mask = None
     fits = 0
     prev = None
-    for f in LO_FACTORS:
+    factors = getattr(model, "lo_factors", None) or LO_FACTORS
+    final_iterations = getattr(model, "lo_final_iterations", None)
+    final_iterations = LO_FINAL_ITERATIONS if final_iterations is None else int(final_iterations)
+    for f in factors:
         inl = r <= f * threshold
         if prev is not None and np.array_equal(inl, prev):
             continue                                  # same rows as the last refit: same fit
@@ -200,7 +204,7 @@ def local_optimize(model, data: np.ndarray, params: np.ndarray, threshold: float
         if c < best.cost:
             best, best_r, best_mask = Refined(p, c, n, True), r, inl
     r = best_r
-    for _ in range(LO_FINAL_ITERATIONS):
+    for _ in range(final_iterations):
         inl = r <= threshold
         if prev is not None and np.array_equal(inl, prev):
             break                                     # converged: the refit would repeat the last one

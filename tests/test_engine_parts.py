@@ -254,3 +254,20 @@ def test_early_termination_does_not_change_the_result():
     b = ransac(pts, NoBound(), 1.5, seed=7)
     assert np.array_equal(a.model, b.model) and np.array_equal(a.inliers, b.inliers)
     assert (a.score, a.num_iterations, a.num_models) == (b.score, b.num_iterations, b.num_models)
+
+
+def test_local_optimize_follows_a_models_own_lo_schedule():
+    from ransac.refine import LO_FACTORS, LO_FINAL_ITERATIONS, local_optimize
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-10, 10, 300)
+    pts = np.column_stack([x, 0.5 * x + 1 + rng.normal(0, 0.3, 300)])
+    pts[:100] = rng.uniform(-10, 10, (100, 2))
+    model = LineModel()
+    start = model.fit(pts[100:110])  # a rough line from a few inliers
+    cost = float(score_models(model, start[None], pts, 1.0, "msac")[0][0])
+    default = local_optimize(model, pts, start, 1.0, "msac", cost)
+    assert 1 <= default.fits <= len(LO_FACTORS) + LO_FINAL_ITERATIONS
+    model.lo_factors, model.lo_final_iterations = (1.0,), 0
+    own = local_optimize(model, pts, start, 1.0, "msac", cost)
+    assert own.fits == 1 and own.improved and own.cost < cost

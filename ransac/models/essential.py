@@ -38,6 +38,11 @@ class EssentialModel(PointPairRows):
         # fit(): eight-point, then (if a scale is given) a few robust LM steps on the Sampson error
         self.nonlinear_scale = nonlinear_scale
         self.nonlinear_iterations = int(nonlinear_iterations)
+        if nonlinear_scale is not None:
+            # LO-RANSAC (ransac.refine.local_optimize) with fits that are LM-polished: two threshold steps and
+            # one final refit (instead of 4 + 3) gave the same errors 10-15% faster at 50% outliers, N = 200
+            self.lo_factors = (3.0, 1.0)
+            self.lo_final_iterations = 1
         self.sample_size = 5 if solver == "5pt" else 8
 
     def minimal_fit(self, data: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
