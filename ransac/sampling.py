@@ -17,6 +17,8 @@ much earlier when the best-ranked data are mostly inliers.
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -106,6 +108,33 @@ def rank_by_scores(scores: np.ndarray) -> np.ndarray:
     return np.lexsort((np.arange(len(s)), -key, np.isnan(s)))
 
 
+@numba.njit(cache=True, nogil=True)
+def _prosac_required(I_all, t_prime, m, confidence, beta, z, min_share, min_support):
+    """Smallest PROSAC count k_n over the admissible n (see ProsacSampler.required_samples); inf if none.
+
+    I_all (N,): inliers among the top 1..N ranked rows; t_prime (N - m + 1,): T'_n for n = m .. N."""
+    N = I_all.shape[0]
+    log_q = math.log1p(-confidence)
+    best = math.inf
+    total = I_all[N - 1]
+    for n in range(m, N):
+        I_n = float(I_all[n - 1])
+        excess = n - m
+        if I_n < m + excess * beta + z * math.sqrt(excess * beta * (1.0 - beta)):
+            continue  # not clearly more support than a wrong model gets at random
+        if I_n < min_share * total or I_n < min_support * m:
+            continue  # the top n hold too little of the model's support
+        P = 1.0
+        for j in range(m):
+            P *= max(I_n - j, 0.0) / (n - j)
+        if P <= 0.0:
+            continue
+        k = 0.0 if P >= 1.0 else log_q / math.log1p(-P)
+        if t_prime[n - m] >= k and k < best:
+            best = k
+    return best
+
+
 class ProsacSampler:
     """PROSAC progressive sampling (Chum & Matas 2005).
 
@@ -160,27 +189,13 @@ class ProsacSampler:
         """
         m, N = self.sample_size, self.n_data
         I_all = np.cumsum(np.asarray(inliers, dtype=bool)[self.order])
-        standard = float(standard_required(I_all[-1] / N, m, confidence))
+        ws = (I_all[-1] / N) ** m
+        standard = math.inf if ws <= 0.0 else 0.0 if ws >= 1.0 else math.log1p(-confidence) / math.log1p(-ws)
         if N <= m:
             return standard
-        n = np.arange(m, N, dtype=np.float64)                # n = m .. N-1
-        I_n = I_all[m - 1:N - 1].astype(np.float64)
-        log_p = np.zeros(len(n))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for j in range(m):
-                log_p += np.log(np.maximum(I_n - j, 0.0) / (n - j))
-            P = np.exp(log_p)
-            k_n = np.where(P >= 1.0, 0.0, np.log1p(-confidence) / np.log1p(-P))
-        k_n = np.where(P <= 0.0, np.inf, k_n)
-        excess = n - m
-        nonrandom = I_n >= m + excess * PROSAC_BETA + PROSAC_Z * np.sqrt(excess * PROSAC_BETA * (1 - PROSAC_BETA))
-        # the top n must hold a substantial part of the model's support (a line through two
-        # top-ranked points explains those two perfectly, which says nothing about all the data)
-        substantial = (I_n >= PROSAC_MIN_SHARE * I_all[-1]) & (I_n >= PROSAC_MIN_SUPPORT * m)
-        ok = nonrandom & substantial & (self.t_prime[:-1] >= k_n)
-        if not ok.any():
-            return standard
-        return min(standard, float(k_n[ok].min()))
+        k = _prosac_required(I_all, self.t_prime, m, float(confidence), PROSAC_BETA, PROSAC_Z,
+                             PROSAC_MIN_SHARE, float(PROSAC_MIN_SUPPORT))
+        return min(standard, k)
 
     def draw(self, rng: np.random.Generator, start: int, size: int) -> np.ndarray:
         """Samples number ``start+1 .. start+size`` (1-based), as row indices into the data."""
