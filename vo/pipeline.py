@@ -5,10 +5,12 @@ Conventions: a pair's relative pose is X_cur = R @ X_kf + t (camera ``cur`` from
 ``T_world_cur = T_world_kf @ inv(T_cur_kf)`` (camera-to-world, 4x4 float64). Pixels are undistorted pixels.
 
 Every input frame gets exactly one pose, in order. Frames that cannot be estimated are *degraded*, never
-fatal: too little parallax keeps the keyframe pose ("low_parallax"); pure rotation updates the rotation
-only ("pure_rotation"); a failed estimate (too few inliers, no cheirality majority, an exception, an
-unreadable image) keeps the previous frame-to-frame motion ("failed", constant velocity) and restarts the
-keyframe there. The reason is in ``FrameResult.message`` and is logged on the ``vo.pipeline`` logger.
+fatal: too little parallax keeps the keyframe ("low_parallax"; the frame's own pose is estimated against
+it, or moved along the last direction of motion, by the scale mode's length); pure rotation
+("pure_rotation": a rotation explains the matches) takes the rotation, plus E's translation direction
+scaled by the scale mode (about zero for a static camera); a failed estimate (too few inliers, no
+cheirality majority, an exception, an unreadable image) keeps the previous frame-to-frame motion
+("failed", constant velocity) and restarts the keyframe there. The reason is in ``FrameResult.message`` and is logged on the ``vo.pipeline`` logger.
 """
 from __future__ import annotations
 

@@ -11,7 +11,8 @@ rendered once (cached under datasets/synthetic/) and used.
 Per frame: features (--frontend) -> matches to the last keyframe -> essential matrix and pose by our RANSAC
 (--solver, Sampson distance, threshold 1 px, PROSAC ordered by match quality) -> scale (--scale) ->
 T_world_cam. Every input frame gets one pose, in order; frames that cannot be estimated are logged as
-degraded (low parallax: pose kept; pure rotation: rotation only; failure: previous motion repeated).
+degraded (low parallax: keyframe kept, the frame posed against it; pure rotation: rotation, plus E's
+translation direction at the scale mode's length; failure: previous motion repeated).
 
 Conventions: poses are camera-to-world T_world_cam; relative motion X_cur = R X_prev + t; pixels;
 the first pose is the ground truth's first pose when there is ground truth, else the identity.
