@@ -16,7 +16,7 @@ Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points sta
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
 minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished by LM on the
 Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
-Sampson inliers at 2x the threshold that lie in front of both cameras (re-selected each round), below 35% inliers a local
+Sampson inliers (at 2x the threshold when RANSAC found >= 40% inliers) that lie in front of both cameras (re-selected each round), below 35% inliers a local
 search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
 inlier behind a camera counted as an outlier, never worse than the RANSAC model's; (4) degeneracy: a rotation-only model and a homography fitted to the
 inliers (pure rotation -> R from the rotation, t = 0; planar -> reported, the E pose kept); (5)
@@ -61,9 +61,12 @@ REFINE_ITERATIONS = 10
 FRONT_ROUNDS = 4
 #: ... and it stops once a round lowers that cost by less than this fraction
 FRONT_MIN_GAIN = 1e-3
-#: the refinement's rows (and the cost it compares) use this multiple of the threshold; the robust loss keeps
-#: scale = threshold. The tails of the inlier noise (~16% of the inliers at sigma = thr / 2) then still count
+#: the refinement's rows (and the cost it compares) use this multiple of the threshold where RANSAC found at
+#: least FRONT_BAND_MIN_RATIO inliers (the robust loss keeps scale = threshold): the tails of the inlier noise
+#: (~16% of the inliers at sigma = thr / 2) then still count. With more outliers the wider band lets in more
+#: of them than it gains (measured at N = 4000, 70% outliers), and the band is the threshold itself
 FRONT_BAND = 2.0
+FRONT_BAND_MIN_RATIO = 0.4
 #: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
 PRETEST_ROWS = 100
 #: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this ratio,
@@ -337,8 +340,9 @@ def _front_cost(R, t, x1n, x2n, thr):
     return float(cost), np.flatnonzero(use)
 
 
-def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):
-    """Robust LM (ransac.refine_pose) on the Sampson inliers of (R, t) that lie in front of both cameras.
+def _polish_front(R, t, x1n, x2n, thr, band=1.0, rounds=FRONT_ROUNDS):
+    """Robust LM (ransac.refine_pose) on the Sampson inliers of (R, t) (within ``band`` x ``thr``; the loss
+    scale is ``thr``) that lie in front of both cameras.
 
     (R, t) must already be the cheirality-correct decomposition. Outliers that happen to lie within the
     threshold of their epipolar line mostly triangulate behind a camera (in forward motion: a point near
@@ -350,7 +354,7 @@ def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):
     from ransac.refine_pose import refine_relative_pose
 
     scale = thr
-    thr = FRONT_BAND * thr
+    thr = band * thr
     cost, use = _front_cost(R, t, x1n, x2n, thr)
     prev = None
     for _ in range(rounds):
@@ -371,7 +375,7 @@ def _polish_front(R, t, x1n, x2n, thr, rounds=FRONT_ROUNDS):
     return R, t, cost
 
 
-def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
+def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0):
     """Explore around (R, t): minimal samples from its inliers, the best few candidates polished.
 
     Minimal samples of the inliers give hypotheses that are *not* tied to the current inlier set (LO
@@ -408,7 +412,7 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng):
             if len(vote) < model.sample_size:
                 continue
             Rj, tj, _ = choose_pose(Es[j], x1n[vote], x2n[vote])
-            Rj, tj, cj = _polish_front(Rj, tj, x1n, x2n, thr)
+            Rj, tj, cj = _polish_front(Rj, tj, x1n, x2n, thr, band)
             if cj < cost:
                 cost, R, t, better = cj, Rj, tj, True
         if not better:
@@ -614,10 +618,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         t_ref = time.perf_counter()
         vote = _vote_rows(inl, rng)
         R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
-        cost0, _ = _front_cost(R, t, x1n, x2n, FRONT_BAND * thr)
-        R, t, cost1 = _polish_front(R, t, x1n, x2n, thr)
+        band = FRONT_BAND if inl.mean() >= FRONT_BAND_MIN_RATIO else 1.0
+        cost0, _ = _front_cost(R, t, x1n, x2n, band * thr)
+        R, t, cost1 = _polish_front(R, t, x1n, x2n, thr, band)
         cost, rounds = cost1, 0
-        cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng)
+        cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng, band)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new
