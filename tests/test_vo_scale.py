@@ -184,3 +184,24 @@ def test_pairwise_chain_keeps_points_in_the_chosen_scale():
         _, Xc = _observe(T[3], P)
         err = np.max(np.abs(sc.pairwise._pts / (Xc[sc.pairwise._ids] / unit) - 1.0))
         assert (err < 1e-6) if rescale else (err > 0.2)
+
+
+def test_resection_start_is_not_one_dominant_near_point():
+    """One near map point with a wrong observation carries most of the weight: the robust start must not be
+    it (capped share), so the residual test drops it and the baseline stays the true one."""
+    rng = np.random.default_rng(5)
+    X = np.c_[rng.uniform(-10, 10, 60), rng.uniform(-3, 3, 60), rng.uniform(15, 40, 60)]
+    X = np.r_[X, [[1.8, 1.2, 6.0]]]  # near point
+    R, t, s_true = np.eye(3), np.array([0.0, 0.0, -1.0]), 1.5  # forward motion, X_cur = X + s t
+    Xc = X + s_true * t
+    xn = Xc[:, :2] / Xc[:, 2:]
+    xn[-1] *= 0.7  # wrong track (its baseline alone: far off)
+    par = np.full(len(X), 5.0)
+    par[-1] = 30.0
+    got = {}
+    for share in (0.1, 1.0):
+        sc = TrackMapScale()
+        sc.start_max_share = share
+        got[share] = sc._resect(X, R, t, xn, 700.0, par)
+    assert got[0.1] is not None and abs(got[0.1] - s_true) < 1e-6
+    assert got[1.0] is None or abs(got[1.0] - s_true) > 1e-3

@@ -186,6 +186,7 @@ class TrackMapScale:
     # the pairwise chain keeps this pair's points in the scale finally chosen (map, pairwise or prior), not
     # in its own candidate's: otherwise its next distance ratio is off by their quotient
     rescale_pairwise = True
+    start_max_share = 0.1  # share of all weight one point may hold in the resection's robust start (1: no cap)
 
     def __init__(self, *, min_points: int = 15, min_parallax_deg: float = 1.0, max_depth: float = 150.0,
                  min_depth: float = 0.5, inlier_px: float = 2.0, min_support: float = 0.3):
@@ -244,7 +245,10 @@ class TrackMapScale:
         w = np.minimum(w, self.max_weight_ratio * np.median(w))
         # weighted median first (robust start), then weighted least squares on the points that agree
         order = np.argsort(si)
-        cw = np.cumsum(w[order])
+        # the start only: no single point may hold more than start_max_share of the weight (one near,
+        # mis-tracked point can hold half of it and would become the start); the least squares keep all
+        ws = np.minimum(w, self.start_max_share * np.sum(w)) if self.start_max_share < 1.0 else w
+        cw = np.cumsum(ws[order])
         s = si[order][np.searchsorted(cw, 0.5 * cw[-1])]
         for _ in range(3):
             z = a[:, 2] + s * t[2]
