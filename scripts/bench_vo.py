@@ -56,8 +56,10 @@ def synthetic_sequence(preset: str, frames: int | None, seed: int) -> Path:
     return target
 
 
-def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, repeat: int) -> dict:
-    """Run the loop ``repeat`` times (fps: the best run; metrics: the first, runs are deterministic)."""
+def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, repeat: int, overrides=None) -> dict:
+    """Run the loop ``repeat`` times (fps: the best run; metrics: the first, runs are deterministic).
+
+    ``overrides``: VOConfig fields to set (dict fields such as engine_options are updated, not replaced)."""
     from vo.commands.run import run_sequence
     from vo.pipeline import VOConfig
 
@@ -65,6 +67,11 @@ def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, repeat: i
     cpu = []
     for _ in range(repeat):
         cfg = VOConfig(frontend=frontend, scale=scale, estimator=estimator, seed=seed)
+        for k, v in (overrides or {}).items():
+            if isinstance(getattr(cfg, k), dict):
+                getattr(cfg, k).update(v)
+            else:
+                setattr(cfg, k, v)
         c0 = time.process_time()
         with tempfile.TemporaryDirectory(prefix="bench_vo_") as tmp:
             s = run_sequence(seq, cfg, Path(tmp), rerun=False, progress=False, write_plot=False)
@@ -114,10 +121,33 @@ def main(argv=None) -> int:
     ap.add_argument("--scales", default="gt,triangulation,depth", help="our scale modes to run")
     ap.add_argument("--repeat", type=int, default=1, help="runs per configuration; fps is the best (default 1)")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--config", default=None, metavar="JSON",
+                    help='VOConfig fields for every run, e.g. \'{"prosac": false}\' or '
+                         '\'{"engine_options": {"batch_size": 8}}\' (A/B: run twice, or see --ab)')
+    ap.add_argument("--ab", default=None, metavar="JSON",
+                    help="also run our pipeline with these VOConfig fields (on top of --config), interleaved "
+                         "with the plain runs; rows marked 'ours+ab'")
     args = ap.parse_args(argv)
 
     import vo.io
+    from vo.pipeline import VOConfig
 
+    def _fields(text, flag):
+        if text is None:
+            return {}
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            ap.error(f"{flag}: not JSON: {exc}")
+        if not isinstance(d, dict):
+            ap.error(f"{flag}: a JSON object of VOConfig fields expected")
+        bad = [k for k in d if not hasattr(VOConfig(), k)]
+        if bad:
+            ap.error(f"{flag}: unknown VOConfig field(s): {', '.join(bad)}")
+        return d
+
+    base = _fields(args.config, "--config")
+    ab = _fields(args.ab, "--ab")
     rows = []
     names = [s.strip() for s in args.sequences.split(",") if s.strip()]
     for name in names:
@@ -138,8 +168,12 @@ def main(argv=None) -> int:
             if sc == "depth" and not has_depth:
                 continue
             runs.append(("ours", sc))
+            if args.ab is not None:
+                runs.append(("ours+ab", sc))
         for est, sc in runs:
-            r = run_one(seq, est, sc, args.frontend, args.seed, args.repeat)
+            over = {**base, **ab} if est == "ours+ab" else base
+            r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, args.repeat, over)
+            r["estimator"] = est
             r["sequence"] = name
             r["size"] = f"{seq.image_size[0]}x{seq.image_size[1]}"
             rows.append(r)
