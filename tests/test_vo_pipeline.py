@@ -195,6 +195,29 @@ def test_same_seed_same_trajectory(drive_seq, tmp_path):
     assert a.metrics["per_frame"]["num_inliers"] == b.metrics["per_frame"]["num_inliers"]
 
 
+class _TwoViewFrontend:
+    """A stand-in front end: no matches for the first frame, then x1 -> observed() (pixels) on every later one."""
+
+    def __init__(self, x1, x2, observed):
+        self.x1, self.x2, self.observed, self.calls = x1, x2, observed, 0
+
+    def track(self, image):
+        self.calls += 1
+        if self.calls == 1:
+            return Matches.empty()
+        ids = np.arange(len(self.x1))
+        return Matches(self.x1, self.observed(), np.zeros(len(self.x1)), ids, ids, len(self.x1))
+
+    def accept(self, keep=None):
+        pass
+
+    def skip(self):
+        pass
+
+    def current_keypoints(self):
+        return self.x2
+
+
 def test_pure_rotation_updates_rotation_only():
     """Two synthetic views of random points, the second only rotated: the loop keeps the centre."""
     rng = np.random.default_rng(0)
@@ -209,27 +232,8 @@ def test_pure_rotation_updates_rotation_only():
 
     x1, x2 = project(X), project(X @ R.T)
 
-    class Fixed:
-        def __init__(self):
-            self.calls = 0
-
-        def track(self, image):
-            self.calls += 1
-            if self.calls == 1:
-                return Matches.empty()
-            ids = np.arange(len(x1))
-            return Matches(x1, x2 + rng.normal(0, 0.2, x2.shape), np.zeros(len(x1)), ids, ids, len(x1))
-
-        def accept(self, keep=None):
-            pass
-
-        def skip(self):
-            pass
-
-        def current_keypoints(self):
-            return x2
-
-    vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="none"), frontend=Fixed())
+    frontend = _TwoViewFrontend(x1, x2, lambda: x2 + rng.normal(0, 0.2, x2.shape))
+    vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="none"), frontend=frontend)
     vo.process(0, 0.0, np.zeros((480, 640), np.uint8))
     r = vo.process(1, 0.1, np.zeros((480, 640), np.uint8))
     assert r.status == "pure_rotation"
@@ -267,30 +271,11 @@ def _rotation_with_slow_translation(nonkf_translation):
     x1, x2 = project(X), project((X - c) @ R.T)
     noise = rng.normal(0, 0.01, x2.shape)
 
-    class Fixed:
-        calls = 0
-
-        def track(self, image):
-            self.calls += 1
-            if self.calls == 1:
-                return Matches.empty()
-            ids = np.arange(len(x1))
-            return Matches(x1, x2 + noise, np.zeros(len(x1)), ids, ids, len(x1))
-
-        def accept(self, keep=None):
-            pass
-
-        def skip(self):
-            pass
-
-        def current_keypoints(self):
-            return x2
-
     T2 = np.eye(4)
     T2[:3, :3], T2[:3, 3] = R.T, c
     cfg = VOConfig(scale="gt", nonkf_translation=nonkf_translation,
                    rotation_keyframe_translation=nonkf_translation)
-    vo = VisualOdometry(K, (640, 480), None, cfg, frontend=Fixed())
+    vo = VisualOdometry(K, (640, 480), None, cfg, frontend=_TwoViewFrontend(x1, x2, lambda: x2 + noise))
     vo.process(0, 0.0, np.zeros((480, 640), np.uint8), gt_pose=np.eye(4))
     return vo.process(1, 0.1, np.zeros((480, 640), np.uint8), gt_pose=T2), c
 
