@@ -288,10 +288,11 @@ def sampson_terms(E, u1, v1, u2, v2):
 
 
 @nb.njit(cache=True, nogil=True)
-def front_inlier_cost(R, t, x1n, x2n, thr):
+def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0):
     """MSAC cost with cheirality of the pose (R, t): sum over points of r^2 for Sampson inliers (r < thr,
-    E = [t]x R) that triangulate in front of both cameras (parallel rays count as in front), thr^2 for
-    every other point. Returns (cost, in_front_inlier (N,) bool). Compiled; inputs must be contiguous."""
+    E = [t]x R) that triangulate in front of both cameras, thr^2 for every other point. Parallel rays, and
+    rays whose parallax (sin of the angle between them) is below ``min_parallax`` (their depth sign is
+    noise), count as in front. Returns (cost, in_front_inlier (N,) bool). Compiled; inputs contiguous."""
     n = x1n.shape[0]
     E = np.empty((3, 3))
     for j in range(3):
@@ -313,8 +314,19 @@ def front_inlier_cost(R, t, x1n, x2n, thr):
             continue
         X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, u2, v2)
         if ok and not (X2 > 0.0 and R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2] > 0.0):
-            cost += t2
-            continue
+            behind = True
+            if min_parallax > 0.0:
+                b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
+                b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
+                b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
+                q0 = v1 * b2 - b1
+                q1 = b0 - u1 * b2
+                q2 = u1 * b1 - v1 * b0
+                s2 = (q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2))
+                behind = s2 >= min_parallax * min_parallax
+            if behind:
+                cost += t2
+                continue
         use[i] = True
         cost += r2
     return cost, use

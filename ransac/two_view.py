@@ -67,11 +67,18 @@ FRONT_MIN_GAIN = 1e-3
 #: of them than it gains (measured at N = 4000, 70% outliers), and the band is the threshold itself
 FRONT_BAND = 2.0
 FRONT_BAND_MIN_RATIO = 0.4
+#: ... and an inlier behind a camera still counts when its rays' parallax (sin) is below this multiple of the
+#: threshold: its depth sign is noise (small baselines, far points), and dropping it biased the pose
+FRONT_MIN_PARALLAX = 4.0
 #: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
 PRETEST_ROWS = 100
 #: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this ratio,
 #: minimal samples per round, rounds); none above the last ratio (measured: no gain there, only time)
 SEARCH_TIERS = ((0.25, 400, 3), (0.35, 80, 1))
+#: ... and (samples, rounds) at any inlier ratio when the inliers' median parallax (sin of the ray angle) is
+#: below this multiple of the threshold (normalised units)
+SEARCH_LOW_PARALLAX = 6.0
+SEARCH_LOW_PARALLAX_TIER = (100, 2)
 SEARCH_POLISH = 2
 SEARCH_BAND = 4.0
 SEARCH_SAMPLE_BAND = 1.0
@@ -336,7 +343,8 @@ def _front_cost(R, t, x1n, x2n, thr):
     from ransac.geometry import front_inlier_cost
 
     cost, use = front_inlier_cost(np.ascontiguousarray(R, dtype=np.float64),
-                                  np.ascontiguousarray(t, dtype=np.float64), x1n, x2n, float(thr))
+                                  np.ascontiguousarray(t, dtype=np.float64), x1n, x2n, float(thr),
+                                  FRONT_MIN_PARALLAX * float(thr))
     return float(cost), np.flatnonzero(use)
 
 
@@ -375,7 +383,16 @@ def _polish_front(R, t, x1n, x2n, thr, band=1.0, rounds=FRONT_ROUNDS):
     return R, t, cost
 
 
-def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0):
+def _median_parallax(R, x1n, x2n, rows) -> float:
+    """Median over ``rows`` of sin(angle between the two rays) under the rotation R (0 for no rows)."""
+    if len(rows) == 0:
+        return 0.0
+    a = _bearings(x1n[rows])
+    b = _bearings(x2n[rows]) @ R  # rows R^T f2: ray-2 directions in the camera-1 frame
+    return float(np.median(np.linalg.norm(np.cross(a, b), axis=1)))
+
+
+def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=None):
     """Explore around (R, t): minimal samples from its inliers, the best few candidates polished.
 
     Minimal samples of the inliers give hypotheses that are *not* tied to the current inlier set (LO
@@ -390,10 +407,10 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0):
     improved_rounds = 0
     # low inlier ratios: RANSAC saw few all-inlier samples, so the search draws more
     ratio = _sampson_inliers(skew(t) @ R, x1n, x2n, thr).mean()
-    tier = [tr for tr in SEARCH_TIERS if ratio < tr[0]]
-    if not tier:
+    tiers = [tr for tr in SEARCH_TIERS if ratio < tr[0]] if tier is None else [(1.0,) + tuple(tier)]
+    if not tiers:
         return cost, R, t, 0
-    _, n_samples, rounds = tier[0]
+    _, n_samples, rounds = tiers[0]
     for _ in range(rounds):
         idx = np.flatnonzero(_sampson_inliers(skew(t) @ R, x1n, x2n, SEARCH_SAMPLE_BAND * thr))
         if len(idx) < 2 * model.sample_size:
@@ -622,7 +639,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         cost0, _ = _front_cost(R, t, x1n, x2n, band * thr)
         R, t, cost1 = _polish_front(R, t, x1n, x2n, thr, band)
         cost, rounds = cost1, 0
-        cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng, band)
+        # little parallax (small baseline, distant scene): the Sampson cost is flat along t and LM stops in a
+        # local minimum near the RANSAC pose, so the search runs whatever the inlier ratio
+        low = _median_parallax(R, x1n, x2n, _vote_rows(inl, rng)) < SEARCH_LOW_PARALLAX * thr
+        cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng, band,
+                                           tier=SEARCH_LOW_PARALLAX_TIER if low else None)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new

@@ -49,12 +49,13 @@ def _rotation(axis_angle: np.ndarray) -> np.ndarray:
 
 
 def make_motion(rng: np.random.Generator, motion: str) -> tuple[np.ndarray, np.ndarray]:
-    """(R, t) with X2 = R @ X1 + t and |t| = 1 (camera 2 from camera 1)."""
+    """(R, t) with X2 = R @ X1 + t (camera 2 from camera 1); |t| = 1, or 0.05 for "small" (random motion
+    with a 5 cm baseline: 2-30 m depths give 1-20 px of parallax, a weakly determined pose)."""
     if motion == "forward":
         # driving: ~1 m forward, small lateral/vertical drift, a few degrees of yaw, little pitch/roll
         R = _rotation(np.array([rng.uniform(-1, 1), rng.uniform(-5, 5), rng.uniform(-1, 1)]) * np.pi / 180)
         C = np.array([rng.normal(0, 0.1), rng.normal(0, 0.05), 1.0])
-    elif motion == "random":
+    elif motion in ("random", "small"):
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         R = _rotation(axis * rng.uniform(2, 15) * np.pi / 180)
@@ -62,6 +63,8 @@ def make_motion(rng: np.random.Generator, motion: str) -> tuple[np.ndarray, np.n
     else:
         raise ValueError(motion)
     C /= np.linalg.norm(C)
+    if motion == "small":
+        C *= 0.05
     return R, -R @ C
 
 
@@ -335,7 +338,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small subset: forward motion, N=1000, 50%% and 80%% outliers, 5 trials")
     ap.add_argument("--trials", type=int, default=10, help="problems per cell (default 10)")
-    ap.add_argument("--motion", nargs="+", default=["forward", "random"], choices=["forward", "random"])
+    ap.add_argument("--motion", nargs="+", default=["forward", "random"], choices=["forward", "random", "small"],
+                    help="forward (driving), random, small (random, 5 cm baseline; not in the default run)")
     ap.add_argument("--n", nargs="+", type=int, default=[200, 1000, 4000])
     ap.add_argument("--outliers", nargs="+", type=float, default=[0.1, 0.3, 0.5, 0.7, 0.8])
     ap.add_argument("--methods", nargs="+",
@@ -375,7 +379,7 @@ def main(argv=None) -> int:
     for motion in args.motion:
         for n in args.n:
             for ratio in args.outliers:
-                base = args.seed + int(n) * 7 + int(round(ratio * 100)) * 13 + (0 if motion == "forward" else 999)
+                base = args.seed + int(n) * 7 + int(round(ratio * 100)) * 13 + {"forward": 0, "random": 999, "small": 1998}[motion]
                 cell = run_cell(methods, motion, n, ratio, args.trials, base)
                 results.append({"motion": motion, "n": n, "outliers": ratio, "methods": cell})
                 print(f"# done {motion} N={n} outliers={ratio} ({time.perf_counter() - t_all:.0f} s)",

@@ -104,6 +104,9 @@ def test_front_inlier_cost_matches_sampson_and_triangulation(seed, motion, flip)
         assert not use[~off].any()
     else:
         assert use[~off].all()
+    # below min_parallax (sin of the ray angle) the depth sign does not count: every Sampson inlier is kept
+    _, kept = front_inlier_cost(R, t, np.ascontiguousarray(x1), np.ascontiguousarray(x2), thr, 2.0)
+    assert np.array_equal(kept, r < thr)
 
 
 def test_choose_pose_ignores_far_points_in_the_vote():
