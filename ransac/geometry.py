@@ -264,15 +264,20 @@ def _cheirality_votes(R, t, x1n, x2n):
             continue
         front[i] = True
         count += 1
-        b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
-        b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
-        b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
-        # |a x b| / (|a| |b|), a = (u1, v1, 1)
-        q0 = v1 * b2 - b1
-        q1 = b0 - u1 * b2
-        q2 = u1 * b1 - v1 * b0
-        votes += np.sqrt((q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2)))
+        votes += np.sqrt(_parallax_sin2(R, u1, v1, u2, v2))
     return votes, count, front
+
+
+@nb.njit(cache=True, nogil=True)
+def _parallax_sin2(R, u1, v1, u2, v2):
+    """sin^2 of the angle between ray 1 a = (u1, v1, 1) and ray 2 b = R^T (u2, v2, 1): |a x b|^2 / (|a| |b|)^2."""
+    b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
+    b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
+    b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
+    q0 = v1 * b2 - b1
+    q1 = b0 - u1 * b2
+    q2 = u1 * b1 - v1 * b0
+    return (q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -314,17 +319,7 @@ def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0):
             continue
         X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, u2, v2)
         if ok and not (X2 > 0.0 and R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2] > 0.0):
-            behind = True
-            if min_parallax > 0.0:
-                b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
-                b1 = R[0, 1] * u2 + R[1, 1] * v2 + R[2, 1]
-                b2 = R[0, 2] * u2 + R[1, 2] * v2 + R[2, 2]
-                q0 = v1 * b2 - b1
-                q1 = b0 - u1 * b2
-                q2 = u1 * b1 - v1 * b0
-                s2 = (q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2))
-                behind = s2 >= min_parallax * min_parallax
-            if behind:
+            if min_parallax <= 0.0 or _parallax_sin2(R, u1, v1, u2, v2) >= min_parallax * min_parallax:
                 cost += t2
                 continue
         use[i] = True
