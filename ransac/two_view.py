@@ -14,14 +14,16 @@ Conventions
 
 Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points static); (2) the engine
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
-minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished by LM on the
-Sampson error); (3) with ``refine=True``: the cheirality-correct decomposition of E, robust LM on the
-Sampson inliers (at 2x the threshold when RANSAC found >= 40% inliers) that lie in front of both cameras (re-selected each round), below 35% inliers a local
-search (minimal samples of the inliers, best candidates polished); the cost compared is MSAC with an
-inlier behind a camera counted as an outlier, never worse than the RANSAC model's; (4) degeneracy: a rotation-only model and a homography fitted to the
-inliers (pure rotation -> R from the rotation, t = 0; planar -> reported, the E pose kept); (5)
-cheirality (the decomposition of E with most inliers in front of both cameras; voted on <= 256 random
-inliers) and triangulation.
+minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >= 200, LO refits polished
+by LM on the Sampson error; with ``refine`` LO only below 40% inliers); (3) with ``refine=True``: the cheirality-correct
+decomposition of E, then robust LM on the Sampson inliers (within 2x the threshold when RANSAC found >= 40%
+inliers) that lie in front of both cameras (re-selected each round), and a local search (minimal samples of
+the inliers, best candidates polished) below 35% inliers or when the inliers' parallax is small; the cost
+compared is MSAC with an inlier behind a camera counted as an outlier, never worse than the RANSAC model's;
+(4) degeneracy: a rotation-only model and a homography fitted to the inliers (pure rotation -> R from the
+rotation, t = 0; planar -> reported, the E pose kept), each after a cheap pre-check; (5) cheirality (the
+decomposition of E with most inliers in front of both cameras; voted on <= 256 random inliers) and
+triangulation.
 """
 from __future__ import annotations
 
