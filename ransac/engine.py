@@ -20,7 +20,7 @@ import numpy as np
 from ransac._checks import as_points, check_choice, check_int, check_positive, check_probability, make_rng
 from ransac.models.base import valid_samples
 from ransac.refine import REFINEMENTS, local_optimize, refine
-from ransac.sampling import SAMPLERS, make_sampler, standard_required
+from ransac.sampling import SAMPLERS, make_sampler, standard_required, standard_required_scalar
 from ransac.scoring import SCORINGS, inlier_mask, score_models
 
 #: batch sizes grow geometrically from MIN_BATCH to MAX_BATCH samples
@@ -114,16 +114,6 @@ def _check_scores(scores, n):
     if a.ndim != 1 or len(a) != n:
         raise ValueError(f"scores must have shape ({n},) (one value per data row), got shape {a.shape}")
     return a
-
-
-def _required_scalar(w: float, s: int, p: float) -> float:
-    """:func:`_required_float` for one inlier ratio, in scalar arithmetic."""
-    ws = min(max(w, 0.0), 1.0) ** s
-    if ws <= 0.0:
-        return math.inf
-    if ws >= 1.0:
-        return 0.0
-    return math.log1p(-p) / math.log1p(-ws)
 
 
 def _per_sample_best(cost, owner, B):
@@ -307,7 +297,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
                 if prosac:
                     req_raw = [requirement(None, models[c]) for c in cidx]   # few: new bests only
                 else:
-                    req_raw = [_required_scalar(int(c) / N, s, confidence) for c in n_imp]
+                    req_raw = [standard_required_scalar(int(c) / N, s, confidence) for c in n_imp]
                 # position j (0-based in batch, sample number k + j + 1) is under the last
                 # improvement at or before j; before the first one it is under ``need`` (>= k + B)
                 n_i = len(improves)

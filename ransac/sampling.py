@@ -43,6 +43,16 @@ def standard_required(inlier_ratio, sample_size: int, confidence: float):
     return np.where(ws <= 0.0, np.inf, np.where(ws >= 1.0, 0.0, n))
 
 
+def standard_required_scalar(w: float, s: int, p: float) -> float:
+    """:func:`standard_required` for one inlier ratio, in scalar arithmetic (no numpy call overhead)."""
+    ws = min(max(w, 0.0), 1.0) ** s
+    if ws <= 0.0:
+        return math.inf
+    if ws >= 1.0:
+        return 0.0
+    return math.log1p(-p) / math.log1p(-ws)
+
+
 @numba.njit(cache=True)
 def _floyd_kernel(u, n, k, out):
     """Floyd's algorithm per row of ``out`` (size, k) from uniforms u (k, size); ``n`` (size,)."""
@@ -189,8 +199,7 @@ class ProsacSampler:
         """
         m, N = self.sample_size, self.n_data
         I_all = np.cumsum(np.asarray(inliers, dtype=bool)[self.order])
-        ws = (I_all[-1] / N) ** m
-        standard = math.inf if ws <= 0.0 else 0.0 if ws >= 1.0 else math.log1p(-confidence) / math.log1p(-ws)
+        standard = standard_required_scalar(I_all[-1] / N, m, confidence)
         if N <= m:
             return standard
         k = _prosac_required(I_all, self.t_prime, m, float(confidence), PROSAC_BETA, PROSAC_Z,
