@@ -188,6 +188,38 @@ def test_ctrl_c_keeps_the_frames_done(drive_seq, tmp_path):
     assert m["interrupted"] and m["frames"] == 12 and "evaluation" in m
 
 
+def test_frames_before_the_first_pair_are_posed_once_it_is_found(drive_seq, tmp_path):
+    from vo.trajectory import read_tum
+
+    s = _run(drive_seq, tmp_path, scale="triangulation")
+    st = s.metrics["per_frame"]["status"]
+    k = st.index("ok")  # the first pair: frames 1 .. k-1 had too little parallax before it
+    assert k >= 4 and all(x == "low_parallax" for x in st[1:k])
+    revised = [f for f in s.metrics["failures"] if f["frame"] < k and "after the first pair" in f["message"]]
+    assert len(revised) == k - 1
+    tum = read_tum(tmp_path / "trajectory_tum.txt")
+    np.testing.assert_allclose(tum.timestamps, drive_seq.timestamps, atol=1e-6)  # still in order
+    # each waiting frame sits where the ground truth has it along the first pair's baseline
+    p, g = tum.poses[: k + 1, :3, 3], drive_seq.gt_poses[: k + 1, :3, 3]
+    frac_est = np.linalg.norm(p - p[0], axis=1) / np.linalg.norm(p[k] - p[0])
+    frac_gt = np.linalg.norm(g - g[0], axis=1) / np.linalg.norm(g[k] - g[0])
+    np.testing.assert_allclose(frac_est[2:k], frac_gt[2:k], atol=0.05)
+    assert np.all(np.diff(frac_est[1:k]) > 0)
+
+
+def test_ctrl_c_while_waiting_for_the_first_pair_keeps_the_frames(drive_seq, tmp_path):
+    from vo.frontend import KLTFrontend
+    from vo.trajectory import read_tum
+
+    fe = InterruptAt(KLTFrontend(drive_seq.K, drive_seq.image_size), 4)
+    s = run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path, rerun=False, frontend=fe)
+    assert s.interrupted and s.metrics["frames"] == 4
+    tum = read_tum(tmp_path / "trajectory_tum.txt")
+    np.testing.assert_allclose(tum.timestamps, drive_seq.timestamps[:4], atol=1e-6)
+    # held frames keep the first keyframe's pose when the first pair never came
+    np.testing.assert_allclose(tum.poses, np.broadcast_to(tum.poses[0], tum.poses.shape), atol=1e-9)
+
+
 def test_same_seed_same_trajectory(drive_seq, tmp_path):
     a = run_sequence(drive_seq, VOConfig(scale="gt", seed=7), tmp_path / "a", rerun=False, start=25, max_frames=8)
     b = run_sequence(drive_seq, VOConfig(scale="gt", seed=7), tmp_path / "b", rerun=False, start=25, max_frames=8)

@@ -11,6 +11,10 @@ it, or moved along the last direction of motion, by the scale mode's length); pu
 scaled by the scale mode (about zero for a static camera); a failed estimate (too few inliers, no
 cheirality majority, an exception, an unreadable image) keeps the previous frame-to-frame motion
 ("failed", constant velocity) and restarts the keyframe there. The reason is in ``FrameResult.message`` and is logged on the ``vo.pipeline`` logger.
+
+With the triangulation scale nothing can be scaled before the first pair (it fixes the unit): frames until
+then come back ``provisional`` and are released, with poses estimated against the first keyframe on the
+first pair's map, by :meth:`VisualOdometry.take_released` (``run_sequence`` writes them then, in order).
 """
 from __future__ import annotations
 
@@ -67,6 +71,10 @@ class VOConfig:
     # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
     # keeps the median scene depth (TrackMapScale.depth_prior); False: the last baseline is repeated
     scale_depth_prior: bool = True
+    # triangulation scale: frames before the first pair (too little parallax yet) are held back, up to this
+    # many, and get their poses against the first keyframe once the first pair fixes the unit of scale
+    # (VisualOdometry.take_released); 0: they keep the first pose, as before
+    max_pending_frames: int = 60
     rotation_keyframe_deg: float = 10.0  # pure rotation beyond this (from the keyframe) starts a keyframe
     max_points_world: int = 400  # triangulated points per frame handed out for display
     seed: int | None = 0
@@ -130,6 +138,8 @@ class FrameResult:
     inlier_mask: np.ndarray | None = None
     points_world: np.ndarray | None = None
     time_s: float = 0.0
+    # the pose may still be revised (a frame before the first pair, see VisualOdometry.take_released)
+    provisional: bool = False
 
     @property
     def tracked(self) -> bool:
@@ -261,11 +271,21 @@ class VisualOdometry:
         self._kf_index = -1
         self._kf_features = 0
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
+        self._cur_matches = None  # the frame's matches while it is processed (for _finish)
+        self._pending = []  # (FrameResult, Matches) of frames waiting for the first pair (provisional poses)
+        self._released = []  # FrameResults whose provisional pose became final (take_released)
 
     # -- helpers -----------------------------------------------------------------------------------------
     def _finish(self, res: FrameResult, t0: float) -> FrameResult:
         T = _orthonormalise(res.T_world_cam)
         res.T_world_cam = T
+        m = self._cur_matches
+        self._cur_matches = None
+        revisable = (not self._initialised and self.cfg.scale == "triangulation" and not res.keyframe
+                     and res.status in ("low_parallax", "pure_rotation") and m is not None
+                     and len(m) >= self.cfg.min_matches)
+        if revisable or self._pending:  # later frames wait too, so that frames come out in order
+            self._hold(res, m if revisable else None)
         if self._T_prev is not None:
             self._velocity = _inv(self._T_prev) @ T
         self._T_prev = T
@@ -277,6 +297,8 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
+        if self._pending:  # held frames refer to the old keyframe: they keep their poses
+            self._release_pending(revise=False)
         self._kf_T, self._kf_gt, self._kf_depth, self._kf_index = T, gt_pose, depth, index
         self._kf_features = len(self.frontend.current_keypoints())
 
@@ -439,6 +461,47 @@ class VisualOdometry:
         res.scale = s
         return self._kf_T @ _inv(_pose(est.R, s * t))
 
+    def take_released(self, final: bool = False) -> list[FrameResult]:
+        """Held-back frames whose poses are now final, oldest first (``final``: all still held, as they are).
+
+        With the triangulation scale, frames before the first pair come back from :meth:`process` with
+        ``provisional=True`` and the first keyframe's pose; once the first pair is accepted each is estimated
+        against the first keyframe and scaled on the new map (or keeps that pose when it cannot be), and is
+        released here. A caller that writes poses as it goes holds provisional frames until released.
+        """
+        if final:
+            self._release_pending(revise=False)
+        out, self._released = self._released, []
+        return out
+
+    def _release_pending(self, revise: bool) -> None:
+        for res, m in self._pending:
+            res.provisional = False
+            if revise and m is not None:
+                T = self._skipped_pose(m, None, None, res)
+                if T is None and self.cfg.skip_motion_prior:
+                    T = self._motion_prior_pose(m, None, res)
+                if T is not None:
+                    res.T_world_cam = _orthonormalise(T)
+                    res.message += "; pose estimated against the first keyframe after the first pair"
+            self._released.append(res)
+        self._pending = []
+
+    def _hold(self, res: FrameResult, m: Matches | None) -> None:
+        """Keep a frame waiting for the first pair: its pose is revised when the pair is accepted (with its
+        matches ``m``), or it only keeps its place in the order (``m`` None)."""
+        cap = int(self.cfg.max_pending_frames)
+        if cap <= 0:
+            return
+        if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
+            old, _ = self._pending.pop(0)
+            old.provisional = False
+            self._released.append(old)
+        res.provisional = True
+        self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
+                                                                  m.ref_ids.copy(), m.cur_ids.copy(),
+                                                                  m.num_features)))
+
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
                 error: str | None = None) -> FrameResult:
@@ -462,6 +525,7 @@ class VisualOdometry:
                 res.status, res.message, res.T_world_cam = "failed", f"front end failed: {exc}", self.T_first.copy()
                 return self._finish(res, t0)
             return self._finish(self._degrade(res, f"front end failed: {exc}", gt_pose, depth), t0)
+        self._cur_matches = m
         res.num_matches = len(m)
         res.num_features = m.num_features
         res.keypoints = m.cur
@@ -562,6 +626,8 @@ class VisualOdometry:
             Xs = X[::step] * s
             res.points_world = Xs @ self._kf_T[:3, :3].T + self._kf_T[:3, 3]
         res.status, res.keyframe = "ok", True
+        if not self._initialised and self._pending:  # the map exists now: pose the frames that waited for it
+            self._release_pending(revise=True)
         self._initialised = True
         self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
         self._set_keyframe(index, res.T_world_cam, gt_pose, depth)

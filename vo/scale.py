@@ -182,13 +182,16 @@ class TrackMapScale:
     triangulated points, else to the last scale. Memory: only tracks alive in the newest keyframe.
     """
 
+    # off-chain frames (measure) may use map points of lower parallax than the chain: the resection's
+    # weights already discount them, and right after the first pair few points reach min_parallax_deg
+    measure_min_parallax_deg = 0.3
     max_weight_ratio = 1e9  # cap of a point's weight in the resection's least squares (x median weight)
     # the pairwise chain keeps this pair's points in the scale finally chosen (map, pairwise or prior), not
     # in its own candidate's: otherwise its next distance ratio is off by their quotient
     rescale_pairwise = True
     start_max_share = 0.1  # share of all weight one point may hold in the resection's robust start (1: no cap)
 
-    def __init__(self, *, min_points: int = 15, min_parallax_deg: float = 1.0, max_depth: float = 150.0,
+    def __init__(self, *, min_points: int = 15, min_parallax_deg: float = 0.5, max_depth: float = 150.0,
                  min_depth: float = 0.5, inlier_px: float = 2.0, min_support: float = 0.3):
         self.min_points = int(min_points)
         self.min_depth = float(min_depth)  # in units of the last baseline
@@ -275,7 +278,7 @@ class TrackMapScale:
         Rk, Ck = T_world_kf[:3, :3], T_world_kf[:3, 3]
         pos = np.clip(np.searchsorted(self._ids, ids), 0, self._ids.size - 1)
         have = self._ids[pos] == ids
-        have[have] = np.isfinite(self._P[pos[have], 0]) & (self._b[pos[have]] >= self.min_parallax_deg)
+        have[have] = np.isfinite(self._P[pos[have], 0]) & (self._b[pos[have]] >= self.measure_min_parallax_deg)
         if have.sum() < self.min_points:
             return None
         X_kf = (self._P[pos[have]] - Ck) @ Rk

@@ -355,6 +355,45 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     startup_s = warm_up(cfg)  # numba kernels compile (or load from cache) outside the timed loop
     bar = _Progress(n, progress)
     t_start = time.perf_counter()
+    held = {}  # frame index -> (image, i) of provisional frames (see VisualOdometry.take_released)
+
+    def emit(r, img, i):
+        """Write one final frame: trajectory files, per-frame metrics and the recording."""
+        nonlocal n_failed
+        T = r.T_world_cam
+        writer.append(timestamps[i], T)
+        poses.append(T)
+        per["status"].append(r.status)
+        per["num_matches"].append(r.num_matches)
+        per["num_features"].append(r.num_features)
+        per["num_inliers"].append(r.num_inliers)
+        per["inlier_ratio"].append(round(float(r.inlier_ratio), 5))
+        per["ransac_iterations"].append(r.iterations)
+        per["scale"].append(None if not math.isfinite(r.scale) else round(float(r.scale), 6))
+        per["scale_measured"].append(bool(r.scale_measured))
+        per["median_flow_px"].append(round(float(r.median_flow), 3))
+        per["time_ms"].append(round(1e3 * r.time_s, 3))
+        per["keyframe"].append(bool(r.keyframe))
+        if r.status == "failed":
+            n_failed += 1
+            failures.append({"frame": start + i, "message": r.message})
+        elif r.status in ("low_parallax", "pure_rotation"):
+            failures.append({"frame": start + i, "message": r.message, "degraded": r.status})
+        if rec is not None:
+            stats = {"num_matches": r.num_matches, "num_inliers": r.num_inliers,
+                     "inlier_ratio": r.inlier_ratio, "ransac_iterations": r.iterations,
+                     "scale": r.scale, "median_flow_px": r.median_flow}
+            if has_gt and i > 0 and np.all(np.isfinite(gt[i])) and np.all(np.isfinite(gt[i - 1])):
+                rot, tdir = _step_errors(poses[-2], T, gt[i - 1], gt[i])
+                stats["step_rot_err_deg"] = rot
+                stats["step_tdir_err_deg"] = tdir
+                if cfg.scale in ("gt", "depth"):
+                    stats["position_err_m"] = float(np.linalg.norm(T[:3, 3] - gt[i][:3, 3]))
+            rec.log_frame(start + i, timestamp=timestamps[i], image=img, T_world_cam=T,
+                          keypoints=r.keypoints, inlier_mask=r.inlier_mask, points_world=r.points_world,
+                          stats=stats, status=r.status if not r.message or r.status == "ok"
+                          else f"{r.status}: {r.message}")
+
     pool = ThreadPoolExecutor(max_workers=1)
     try:
         nxt = None
@@ -366,43 +405,21 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             nxt = pool.submit(load, i + 1) if i + 1 < n else None
             g = gt[i] if has_gt else None
             r = vo.process(start + i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
-            T = r.T_world_cam
-            writer.append(timestamps[i], T)
-            poses.append(T)
-            per["status"].append(r.status)
-            per["num_matches"].append(r.num_matches)
-            per["num_features"].append(r.num_features)
-            per["num_inliers"].append(r.num_inliers)
-            per["inlier_ratio"].append(round(float(r.inlier_ratio), 5))
-            per["ransac_iterations"].append(r.iterations)
-            per["scale"].append(None if not math.isfinite(r.scale) else round(float(r.scale), 6))
-            per["scale_measured"].append(bool(r.scale_measured))
-            per["median_flow_px"].append(round(float(r.median_flow), 3))
-            per["time_ms"].append(round(1e3 * r.time_s, 3))
-            per["keyframe"].append(bool(r.keyframe))
-            if r.status == "failed":
-                n_failed += 1
-                failures.append({"frame": start + i, "message": r.message})
-            elif r.status in ("low_parallax", "pure_rotation"):
-                failures.append({"frame": start + i, "message": r.message, "degraded": r.status})
-            if rec is not None:
-                stats = {"num_matches": r.num_matches, "num_inliers": r.num_inliers,
-                         "inlier_ratio": r.inlier_ratio, "ransac_iterations": r.iterations,
-                         "scale": r.scale, "median_flow_px": r.median_flow}
-                if has_gt and i > 0 and np.all(np.isfinite(gt[i])) and np.all(np.isfinite(gt[i - 1])):
-                    rot, tdir = _step_errors(poses[-2], T, gt[i - 1], gt[i])
-                    stats["step_rot_err_deg"] = rot
-                    stats["step_tdir_err_deg"] = tdir
-                    if cfg.scale in ("gt", "depth"):
-                        stats["position_err_m"] = float(np.linalg.norm(T[:3, 3] - gt[i][:3, 3]))
-                rec.log_frame(start + i, timestamp=timestamps[i], image=img, T_world_cam=T,
-                              keypoints=r.keypoints, inlier_mask=r.inlier_mask, points_world=r.points_world,
-                              stats=stats, status=r.status if not r.message or r.status == "ok"
-                              else f"{r.status}: {r.message}")
+            for rr in vo.take_released():  # held frames whose poses are final now, oldest first
+                emit(rr, *held.pop(rr.index))
+            if r.provisional:
+                held[r.index] = (img, i)
+            else:
+                emit(r, img, i)
             bar.update(i + 1, n_failed)
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        try:  # frames still held (the first pair never came, or an interrupt) keep their poses
+            for rr in vo.take_released(final=True):
+                emit(rr, *held.pop(rr.index))
+        except Exception as exc:  # never lose what was written because of this
+            print(f"warning: could not write held frames: {exc}", file=sys.stderr)
         pool.shutdown(wait=True, cancel_futures=True)
         elapsed = time.perf_counter() - t_start
         cv2.setNumThreads(cv_threads_before)
