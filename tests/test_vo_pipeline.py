@@ -372,3 +372,39 @@ def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
         out[prior] = rs[2].T_world_cam[:3, 3]
     assert np.linalg.norm(out[True] - centres[2]) < 2e-3
     np.testing.assert_allclose(out[False], out[True] - np.array([0, 0, 0.01]), atol=2e-3)
+
+
+@pytest.fixture(scope="module")
+def turn_in_place(tmp_path_factory):
+    """The rotation preset at 480x360: a walk, a 60-90 degree turn in place that loses every track, a walk."""
+    import vo.io
+    from vo.synthetic import render_sequence
+
+    out = tmp_path_factory.mktemp("seq") / "rotation"
+    render_sequence(out, "rotation", frames=150, seed=1, width=480, height=360)
+    return vo.io.open_sequence(out)
+
+
+def test_scale_across_a_turn_in_place_is_corrected_by_the_camera_height(turn_in_place, tmp_path):
+    from vo.trajectory import read_tum
+
+    prior = _run(turn_in_place, tmp_path / "prior", height_correction=False)
+    s = _run(turn_in_place, tmp_path / "height")
+    corrected = [f for f in s.metrics["failures"] if "scale corrected" in f["message"]]
+    assert corrected, "the break after the turn was not corrected"
+    # the frames after the break wait for the correction but still come out in order, one per frame
+    tum = read_tum(tmp_path / "height" / "trajectory_tum.txt")
+    np.testing.assert_allclose(tum.timestamps, turn_in_place.timestamps, atol=1e-6)
+    assert _ate(s) < 0.5 * _ate(prior)
+
+
+def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_path):
+    from vo.trajectory import read_tum
+
+    prior = _run(turn_in_place, tmp_path / "prior", height_correction=False, max_pending_frames=4)
+    s = _run(turn_in_place, tmp_path / "short", max_pending_frames=4)  # the new map needs more frames
+    assert not [f for f in s.metrics["failures"] if "scale corrected" in f["message"]]
+    a = read_tum(tmp_path / "prior" / "trajectory_tum.txt")
+    b = read_tum(tmp_path / "short" / "trajectory_tum.txt")
+    np.testing.assert_allclose(b.timestamps, turn_in_place.timestamps, atol=1e-6)
+    np.testing.assert_allclose(b.poses, a.poses, atol=1e-9)

@@ -15,6 +15,9 @@ cheirality majority, an exception, an unreadable image) keeps the previous frame
 With the triangulation scale nothing can be scaled before the first pair (it fixes the unit): frames until
 then come back ``provisional`` and are released, with poses estimated against the first keyframe on the
 first pair's map, by :meth:`VisualOdometry.take_released` (``run_sequence`` writes them then, in order).
+The same holds frames after a break of the track chain (every track lost, e.g. in a turn in place: the
+new pair's scale is only a prior) until the new map's ground plane gives the camera height, which rescales
+them to the height measured before the break (``VOConfig.height_correction``).
 """
 from __future__ import annotations
 
@@ -75,6 +78,14 @@ class VOConfig:
     # many, and get their poses against the first keyframe once the first pair fixes the unit of scale
     # (VisualOdometry.take_released); 0: they keep the first pose, as before
     max_pending_frames: int = 60
+    # triangulation scale: after a break of the track chain (the new pair's baseline then comes from a
+    # prior) hold the frames and, once the new map shows the ground plane, rescale them so that the camera
+    # keeps its height above it (the map's height before the break); False: the prior's scale stays
+    height_correction: bool = True
+    height_min_points: int = 200  # map points needed to measure the camera height
+    height_min_inliers: int = 40  # ground-plane points needed for one height
+    height_samples: int = 8  # heights (keyframes) averaged (median) on each side of the break
+    height_max_spread: float = 0.04  # ... only when they agree: median |h - median| <= this x median
     rotation_keyframe_deg: float = 10.0  # pure rotation beyond this (from the keyframe) starts a keyframe
     max_points_world: int = 400  # triangulated points per frame handed out for display
     seed: int | None = 0
@@ -144,6 +155,13 @@ class FrameResult:
     @property
     def tracked(self) -> bool:
         return self.status in ("first", "ok", "pure_rotation", "low_parallax")
+
+
+def _spread(values) -> float:
+    """Relative spread of positive samples: median absolute deviation / median."""
+    v = np.asarray(values, dtype=np.float64)
+    med = float(np.median(v))
+    return float(np.median(np.abs(v - med))) / med if med > 0 else float("inf")
 
 
 def _pose(R, t) -> np.ndarray:
@@ -272,6 +290,8 @@ class VisualOdometry:
         self._kf_features = 0
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
+        self._segment = None  # frames since a chain break, held until the height correction (or None)
+        self._height_snapshots = []  # (points, parallax, T_world_kf) of the last maps (for a break)
         self._pending = []  # (FrameResult, Matches) of frames waiting for the first pair (provisional poses)
         self._released = []  # FrameResults whose provisional pose became final (take_released)
 
@@ -284,7 +304,7 @@ class VisualOdometry:
         revisable = (not self._initialised and self.cfg.scale == "triangulation" and not res.keyframe
                      and res.status in ("low_parallax", "pure_rotation") and m is not None
                      and len(m) >= self.cfg.min_matches)
-        if revisable or self._pending:  # later frames wait too, so that frames come out in order
+        if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None)
         if self._T_prev is not None:
             self._velocity = _inv(self._T_prev) @ T
@@ -297,8 +317,8 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
-        if self._pending:  # held frames refer to the old keyframe: they keep their poses
-            self._release_pending(revise=False)
+        if self._pending and not self._initialised:  # frames held for the first pair refer to the old
+            self._release_pending(revise=False)  # keyframe: they keep their poses
         self._kf_T, self._kf_gt, self._kf_depth, self._kf_index = T, gt_pose, depth, index
         self._kf_features = len(self.frontend.current_keypoints())
 
@@ -487,12 +507,103 @@ class VisualOdometry:
             self._released.append(res)
         self._pending = []
 
+    # -- height correction of a segment whose scale came from a prior ----------------------------------
+    def _map_height(self, T_world_kf, P, b) -> float | None:
+        """Camera height of keyframe ``T_world_kf`` above the ground plane of map points ``P`` (world) with
+        triangulation parallax ``b`` (map units, :func:`vo.ground.camera_height`), or None."""
+        from vo.ground import camera_height
+
+        ok = np.isfinite(P[:, 0]) & (b >= self.tri_scale.min_parallax_deg) if P.shape[0] else np.zeros(0, bool)
+        if ok.sum() < self.cfg.height_min_points:
+            return None
+        Pc = (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
+        return camera_height(Pc, min_inliers=self.cfg.height_min_inliers)
+
+    def _height_segment(self, res: FrameResult) -> None:
+        """Triangulation scale across a break of the track chain (see ``VOConfig.height_correction``).
+
+        A pair that no tracked point links to the earlier ones gets its baseline from a prior (the scene's
+        median depth, :class:`vo.scale.TrackMapScale`); from there on the frames are held. Once the new
+        map holds a ground plane, the segment is rescaled about the last keyframe before the break so that
+        the camera's height above it equals the height measured on the map before the break, and released.
+        """
+        src = self.tri_scale.last_source
+        n = int(self.cfg.height_samples)
+        if src in ("depth_prior", "last"):
+            if self._segment is not None:  # a second break inside the segment: give up on it
+                self._segment = None
+                self._release_pending(revise=False)
+            hs = [h for h in (self._map_height(T, P, b) for P, b, T in self._height_snapshots) if h is not None]
+            if len(hs) >= max(2, n // 2) and _spread(hs) <= self.cfg.height_max_spread:
+                self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(hs)), "h": [],
+                                 "start": res.index}
+            return
+        if src != "map":
+            return
+        ts = self.tri_scale
+        if self._segment is None:  # remember the map; its height is computed only if a break comes
+            if np.count_nonzero(ts._b >= ts.min_parallax_deg) >= self.cfg.height_min_points:
+                self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
+                del self._height_snapshots[:-n]
+            return
+        h = self._map_height(res.T_world_cam, ts._P, ts._b)
+        if h is None:
+            return
+        self._segment["h"].append(h)
+        hs = self._segment["h"][-n:]  # the newest n, until they agree
+        if len(hs) < n or _spread(hs) > self.cfg.height_max_spread:
+            return
+        h = float(np.median(hs))
+        lam = self._segment["h_ref"] / h
+        C = self._segment["C"]
+        log.info("frame %d: scale of frames %d..%d corrected by %.4f (camera height above the ground plane)",
+                 res.index, self._segment["start"], res.index, lam)
+
+        def move(T):
+            T = T.copy()
+            T[:3, 3] = C + lam * (T[:3, 3] - C)
+            return T
+
+        for r, _ in self._pending:
+            r.T_world_cam = move(r.T_world_cam)
+            if r.points_world is not None:
+                r.points_world = C + lam * (r.points_world - C)
+            r.message += f"; scale corrected x{lam:.4f} (ground-plane height)"
+        res.T_world_cam = move(res.T_world_cam)
+        if res.points_world is not None:
+            res.points_world = C + lam * (res.points_world - C)
+        res.message = (f"scale of frames {self._segment['start']}..{res.index} corrected x{lam:.4f} "
+                       "(ground-plane height)")
+        if self._T_prev is not None:
+            self._T_prev = move(self._T_prev)
+        self._velocity = self._velocity.copy()
+        self._velocity[:3, 3] *= lam
+        ts = self.tri_scale
+        ts._P = C + lam * (ts._P - C)
+        ts._c0 = C + lam * (ts._c0 - C)
+        ts.last_scale *= lam
+        if ts._depth_ref is not None:
+            ts._depth_ref *= lam
+        if ts.pairwise._pts is not None:
+            ts.pairwise._pts = ts.pairwise._pts * lam
+        ts.pairwise.last_scale *= lam
+        self.last_scale *= lam
+        res.scale *= lam
+        self._segment = None
+        self._height_snapshots = []
+        self._release_pending(revise=False)
+
     def _hold(self, res: FrameResult, m: Matches | None) -> None:
-        """Keep a frame waiting for the first pair: its pose is revised when the pair is accepted (with its
-        matches ``m``), or it only keeps its place in the order (``m`` None)."""
+        """Keep a frame whose pose may still change: before the first pair it is re-estimated then (with its
+        matches ``m``), in a height-correction segment it is rescaled, else it only keeps its place in the
+        order (``m`` None). At most ``max_pending_frames`` are held."""
         cap = int(self.cfg.max_pending_frames)
         if cap <= 0:
             return
+        if len(self._pending) >= cap and self._segment is not None:  # no correction in time: keep the prior
+            self._segment = None
+            self._release_pending(revise=False)
+            return  # this frame goes out right after them
         if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
             old, _ = self._pending.pop(0)
             old.provisional = False
@@ -625,6 +736,8 @@ class VisualOdometry:
             step = max(1, X.shape[0] // self.cfg.max_points_world)
             Xs = X[::step] * s
             res.points_world = Xs @ self._kf_T[:3, :3].T + self._kf_T[:3, 3]
+        if self.cfg.scale == "triangulation" and self.cfg.height_correction and self._initialised:
+            self._height_segment(res)
         res.status, res.keyframe = "ok", True
         if not self._initialised and self._pending:  # the map exists now: pose the frames that waited for it
             self._release_pending(revise=True)

@@ -7,7 +7,9 @@ Modes (``SCALE_MODES``), recorded in every output:
   track's point is triangulated between its first view and its latest keyframe, and the new baseline is
   the robust 1-D fit that puts those points on the new image's rays). When too few such points exist,
   the pair falls back to :class:`TriangulationScale` (median of distance ratios between corresponding
-  points triangulated in consecutive pairs), else to the last scale. Scale-free in absolute terms
+  points triangulated in consecutive pairs), else to the scene-depth prior, else to the last scale (the
+  loop, :mod:`vo.pipeline`, later corrects such a break with the camera's height above the ground plane,
+  :mod:`vo.ground`, where the map shows one). Scale-free in absolute terms
   (the trajectory is up to one global scale, so evaluate after Sim(3) alignment).
 - ``"gt"``: the ground-truth step length between the two keyframes (like the classic mono-VO demos).
 - ``"depth"``: metric, median of depth-image value / triangulated unit-baseline depth over inliers.

@@ -46,7 +46,8 @@ def add_arguments(parser):
     parser.add_argument("--scale", default="triangulation", choices=SCALES,
                         help="translation scale: triangulation (default; relative, the first keyframe pair "
                              "is the unit, each next pair is scaled to fit the points its tracks triangulated "
-                             "before), gt (ground-truth step lengths), depth (metric, from depth images), "
+                             "before; across a break of every track, the camera's height above the ground "
+                             "plane), gt (ground-truth step lengths), depth (metric, from depth images), "
                              "none (unit steps)")
     parser.add_argument("--max-frames", type=int, default=None, metavar="N",
                         help="process at most N frames (default: all)")

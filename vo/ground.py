@@ -1,0 +1,89 @@
+"""Camera height above the ground plane, from a pair's triangulated points (a scale prior).
+
+Points are in a camera frame (x right, y down, z forward) in any units; the height comes back in the same
+units, so the ratio of two heights relates the units of two pairs. Used by :class:`vo.scale.TrackMapScale`
+only when no tracked point links a pair to the earlier ones (e.g. after a turn in place lost every track):
+a camera carried or driven over a floor keeps its height, which fixes the new pair's scale far better than
+the assumption that the scene's median depth stays the same.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ransac.engine import ransac
+from ransac.models.plane import PlaneModel
+
+
+class GroundPlaneModel(PlaneModel):
+    """A plane below the camera, roughly level (normal within ``max_tilt_deg`` of the camera's y axis).
+
+    Residual: point-to-plane distance divided by the point's depth (triangulation error grows with depth,
+    so a relative threshold treats near and far floor points alike). Data rows are (x, y, z) points.
+    """
+
+    def __init__(self, max_tilt_deg: float = 25.0, min_height: float = 0.0):
+        self.cos_tilt = float(np.cos(np.radians(max_tilt_deg)))
+        self.min_height = float(min_height)
+
+    def _level(self, models: np.ndarray) -> np.ndarray:
+        m = models.reshape(-1, 4)
+        # n . X + d = 0 with the camera (origin) above the plane: orient n downwards (n_y > 0) and need d < 0
+        sign = np.where(m[:, 1] < 0, -1.0, 1.0)
+        m = m * sign[:, None]
+        return (m[:, 1] >= self.cos_tilt) & (m[:, 3] < -self.min_height), m
+
+    def minimal_fit(self, data, samples):
+        models, idx = super().minimal_fit(data, samples)
+        ok, oriented = self._level(models)
+        return oriented[ok], idx[ok]
+
+    def fit(self, data, weights=None):
+        plane = super().fit(data, weights)
+        if plane is None:
+            return None
+        ok, oriented = self._level(plane)
+        return oriented[0] if ok[0] else None
+
+    def residuals(self, models, data):
+        return super().residuals(models, data) / np.maximum(data[:, 2], 1e-12)
+
+    def score(self, models, data, threshold, scoring):  # no fused kernel for the relative residual
+        r = self.residuals(models, data)
+        t = float(threshold)
+        inl = r <= t
+        cost = np.minimum(r, t) ** 2 if scoring == "msac" else None
+        return (cost.sum(axis=1) if cost is not None else -inl.sum(axis=1).astype(np.float64)), inl.sum(axis=1)
+
+
+def camera_height(points: np.ndarray, *, rel_threshold: float = 0.02, min_elevation_deg: float = 8.0,
+                  min_inliers: int = 30, min_support: float = 0.25, min_height_ratio: float = 0.05,
+                  seed=0) -> float | None:
+    """Distance of the camera centre (origin) to the dominant level plane below it, or None.
+
+    ``points`` (N, 3) in the camera frame; only points seen at least ``min_elevation_deg`` below the
+    optical axis are candidates. The plane must hold ``min_inliers`` points and ``min_support`` of the
+    candidates within ``rel_threshold`` x depth; its height is refitted on them (weights 1 / depth^2).
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    P = P[np.isfinite(P).all(axis=1) & (P[:, 2] > 0)]
+    if P.shape[0] < min_inliers:
+        return None
+    below = P[:, 1] > np.tan(np.radians(min_elevation_deg)) * P[:, 2]
+    C = np.ascontiguousarray(P[below])
+    if C.shape[0] < min_inliers:
+        return None
+    # a plane through (nearly) the camera fits every far point near the horizon within a relative
+    # threshold: the floor must lie at least min_height_ratio x the candidates' median depth below
+    model = GroundPlaneModel(min_height=min_height_ratio * float(np.median(C[:, 2])))
+    r = ransac(C, model, rel_threshold, max_iterations=200, local_optimization=False, refinement=None,
+               seed=seed)
+    if not r.success or r.model is None:
+        return None
+    inl = np.asarray(r.inliers, dtype=bool)
+    if inl.sum() < max(min_inliers, min_support * C.shape[0]):
+        return None
+    plane = model.fit(C[inl], 1.0 / C[inl, 2] ** 2)
+    if plane is None:
+        plane = np.asarray(r.model, dtype=np.float64)
+    h = -float(plane[3]) / max(float(np.linalg.norm(plane[:3])), 1e-300)
+    return h if np.isfinite(h) and h > 0 else None
