@@ -1,10 +1,11 @@
-"""Camera height above the ground plane, from a pair's triangulated points (a scale prior).
+"""Camera height above the ground plane, from triangulated map points (a scale prior).
 
 Points are in a camera frame (x right, y down, z forward) in any units; the height comes back in the same
-units, so the ratio of two heights relates the units of two pairs. Used by :class:`vo.scale.TrackMapScale`
-only when no tracked point links a pair to the earlier ones (e.g. after a turn in place lost every track):
-a camera carried or driven over a floor keeps its height, which fixes the new pair's scale far better than
-the assumption that the scene's median depth stays the same.
+units, so the ratio of two heights relates the units of two maps. Used by the VO loop
+(:meth:`vo.pipeline.VisualOdometry._height_segment`) only when no tracked point links a pair to the earlier
+ones (e.g. after a turn in place lost every track): a camera carried or driven over a floor keeps its
+height, which fixes the new segment's scale far better than the assumption that the scene's median depth
+stays the same.
 """
 from __future__ import annotations
 
