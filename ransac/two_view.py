@@ -569,13 +569,16 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
 
 
 def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, max_iterations=10000,
-                           solver="5pt", scores=None, refine=True, seed=None, **engine_kw) -> RelativePoseResult:
+                           solver="5pt", scores=None, refine=True, planar_check=True, seed=None,
+                           **engine_kw) -> RelativePoseResult:
     """Robust relative pose X2 = R @ X1 + t (|t| = 1) from pixel correspondences of two calibrated views.
 
     pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1); ``threshold`` pixels (Sampson);
     ``solver`` "5pt" | "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC;
     ``refine`` runs a robust (Cauchy, scale = threshold) Levenberg-Marquardt refinement of (R, t) on the
-    inliers; ``seed`` makes the run reproducible; ``engine_kw`` go to :func:`ransac.ransac`.
+    inliers; ``planar_check=False`` skips the homography test (``degenerate`` is then never "planar",
+    ``homography_ratio`` only reflects the rotation test); ``seed`` makes the run reproducible;
+    ``engine_kw`` go to :func:`ransac.ransac`.
     After RANSAC: refinement, cheirality (pose with most points in front), triangulation, and the
     degeneracy checks (no motion, pure rotation, planar scene) of :class:`RelativePoseResult`.
     """
@@ -586,6 +589,8 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     check_choice(solver, "solver", ("5pt", "8pt"))
     if not isinstance(refine, (bool, np.bool_)):
         raise ValueError(f"refine must be True or False, got {refine!r}")
+    if not isinstance(planar_check, (bool, np.bool_)):
+        raise ValueError(f"planar_check must be True or False, got {planar_check!r}")
     n = len(p1)
     s = _check_scores(scores, n)
     opts = _engine_options(confidence, max_iterations, s, engine_kw)
@@ -596,7 +601,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
                         "too_few_points")
 
     from ransac.geometry import choose_pose, triangulate
-    from ransac.models.essential import EssentialModel, any_pose
+    from ransac.models.essential import EssentialModel
 
     f_mean = _mean_focal(K1, K2)
     thr = threshold / f_mean
@@ -628,7 +633,6 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     E = E / np.linalg.norm(E)
     inl = np.asarray(res.inliers, dtype=bool)
     idx = np.flatnonzero(inl)
-    R, t = any_pose(E)  # cheirality is settled once, at the end (the Sampson cost ignores the sign of E)
 
     # final refinement (see _polish_front): the cheirality-correct pose, robust LM on the inliers in front
     # of both cameras (re-selected each round), and at low inlier ratios a local search around the result
@@ -677,9 +681,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
         R_rot, rot_inl = _fit_rotation(x1n[sub], x2n[sub], thr_transfer, rng)
         rot_ratio = max(rot_ratio, rot_inl.sum() / m)
-    h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng,
-                                min_fraction=PRECHECK_FRACTION * PLANAR_RATIO)
-    h_ratio = float(h_inl.sum() / max(len(sub), 1))
+    h_ratio = 0.0
+    if planar_check:
+        h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng,
+                                    min_fraction=PRECHECK_FRACTION * PLANAR_RATIO)
+        h_ratio = float(h_inl.sum() / max(len(sub), 1))
     info["rotation_ratio"] = float(rot_ratio)
     common = dict(num_iterations=int(res.num_iterations), stop_reason=res.stop_reason,
                   num_models=int(_res_get(res, "num_models", 0)), homography_ratio=max(h_ratio, float(rot_ratio)),

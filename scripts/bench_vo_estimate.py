@@ -72,7 +72,8 @@ def main(argv=None) -> int:
         ref, cur, K, sc = c
         return estimate_relative_pose(ref, cur, K, threshold=cfg.threshold, confidence=cfg.confidence,
                                       max_iterations=cfg.max_iterations, solver=cfg.solver, scores=sc,
-                                      refine=cfg.refine, seed=np.random.default_rng(0), **cfg.engine_options)
+                                      refine=cfg.refine, planar_check=False, seed=np.random.default_rng(0),
+                                      **cfg.engine_options)
 
     def opencv(c):
         ref, cur, K, _ = c

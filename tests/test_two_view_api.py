@@ -232,6 +232,16 @@ def test_planar_scene_is_reported_but_the_pose_is_still_estimated():
     assert np.linalg.norm(r.t) > 0.99
 
 
+def test_planar_check_can_be_skipped():
+    s = make_scene(12, n=400, outlier_ratio=0.2, planar=True)
+    r = estimate_relative_pose(s["p1"], s["p2"], K, seed=0, planar_check=False)
+    assert r.success and r.degenerate is None and r.homography_ratio < 0.85
+    full = estimate_relative_pose(s["p1"], s["p2"], K, seed=0)
+    assert np.degrees(np.arccos(np.clip(r.t @ full.t, -1.0, 1.0))) < 1e-6  # same pose either way
+    with pytest.raises(ValueError, match="planar_check"):
+        estimate_relative_pose(s["p1"], s["p2"], K, planar_check="no")
+
+
 def test_general_scene_is_not_reported_degenerate():
     for seed, motion in ((13, "forward"), (14, "random")):
         s = make_scene(seed, n=400, outlier_ratio=0.5, motion=motion)

@@ -94,8 +94,10 @@ class VOConfig:
     prosac: bool = True  # PROSAC ordered by match quality (the front end's scores); False: uniform sampling
     frontend_options: dict = field(default_factory=dict)
     # extra keywords for ransac.ransac (via the two-view API). Local optimisation off: in the loop the
-    # inlier ratio is ~0.9 and RANSAC stops after a few samples; LO cost ~3 ms of ~10 ms per estimate
-    engine_options: dict = field(default_factory=lambda: {"local_optimization": False})
+    # inlier ratio is ~0.9 and RANSAC stops after a few samples; LO cost ~3 ms of ~10 ms per estimate.
+    # At least the first batch (16 samples, drawn anyway) competes: PROSAC's own stopping count once ended
+    # a turn frame after 4 samples on a wrong model that the best-ranked matches all fitted (2.98 deg off)
+    engine_options: dict = field(default_factory=lambda: {"local_optimization": False, "min_iterations": 16})
 
     def validate(self) -> None:
         if self.frontend not in ("klt", "orb"):
@@ -200,8 +202,9 @@ def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.nd
 
     r = estimate_relative_pose(ref, cur, K, threshold=cfg.threshold, confidence=cfg.confidence,
                                max_iterations=cfg.max_iterations, solver=cfg.solver,
-                               scores=scores if cfg.prosac else None,
-                               refine=cfg.refine, seed=rng, **cfg.engine_options)
+                               scores=scores if cfg.prosac else None, refine=cfg.refine,
+                               planar_check=False,  # the loop does not use the planar flag
+                               seed=rng, **cfg.engine_options)
     inl = np.asarray(r.inliers, dtype=bool) if r.inliers is not None else np.zeros(len(ref), dtype=bool)
     return PoseEstimate(
         success=bool(r.success), message=str(getattr(r, "message", "")),
