@@ -211,25 +211,42 @@ def run_adelaide(repeat):
 
 
 # ------------------------------------------------------------------------------------------------ report
-def print_herzjesu(rows, summary):
-    print("| pair | matches | method | R err (deg) | t dir err (deg) | inliers | ms |")
-    print("| --- | ---: | --- | ---: | ---: | ---: | ---: |")
+def print_table(columns, rows, summary, summary_label):
+    """A Markdown table: one row per result, then one ``summary_label`` row per method.
+
+    ``columns``: (title, key, format) with format None for text (left-aligned) else a format spec; the
+    summary rows fill the columns their method's summary has (and "method") and leave the others empty.
+    """
+    print("| " + " | ".join(c[0] for c in columns) + " |")
+    print("| " + " | ".join("---" if c[2] is None else "---:" for c in columns) + " |")
+
+    def cell(value, spec):
+        return str(value) if spec is None else format(value, spec)
+
     for r in rows:
-        print(f"| {r['pair']} | {r['matches']} | {r['method']} | {r['rot_deg']:.3f} | {r['t_deg']:.3f} | "
-              f"{r['inliers']} | {r['ms']:.1f} |")
-    for m, s in summary.items():
-        print(f"| **median** | | {m} | {s['rot_deg']:.3f} | {s['t_deg']:.3f} | {s['inliers']:.0f} | {s['ms']:.1f} |")
+        print("| " + " | ".join(cell(r[k], f) for _, k, f in columns) + " |")
+    for m, sm in summary.items():
+        vals = [summary_label]
+        for _, k, f in columns[1:]:
+            if k == "method":
+                vals.append(m)
+            elif k in sm:  # summaries are means / medians: counts get no decimals
+                vals.append(cell(sm[k], ".0f" if f == "d" else f))
+            else:
+                vals.append("")
+        print("| " + " | ".join(vals) + " |")
+
+
+def print_herzjesu(rows, summary):
+    print_table([("pair", "pair", None), ("matches", "matches", "d"), ("method", "method", None),
+                 ("R err (deg)", "rot_deg", ".3f"), ("t dir err (deg)", "t_deg", ".3f"),
+                 ("inliers", "inliers", "d"), ("ms", "ms", ".1f")], rows, summary, "**median**")
 
 
 def print_adelaide(rows, summary):
-    print("| scene | N | labelled inliers | method | precision | recall | inliers | ms |")
-    print("| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |")
-    for r in rows:
-        print(f"| {r['scene']} | {r['n']} | {r['labelled_inliers']} | {r['method']} | {r['precision']:.3f} | "
-              f"{r['recall']:.3f} | {r['inliers']} | {r['ms']:.1f} |")
-    for m, s in summary.items():
-        print(f"| **mean** | | | {m} | {s['precision']:.3f} | {s['recall']:.3f} | {s['inliers']:.0f} | "
-              f"{s['ms']:.1f} |")
+    print_table([("scene", "scene", None), ("N", "n", "d"), ("labelled inliers", "labelled_inliers", "d"),
+                 ("method", "method", None), ("precision", "precision", ".3f"), ("recall", "recall", ".3f"),
+                 ("inliers", "inliers", "d"), ("ms", "ms", ".1f")], rows, summary, "**mean**")
 
 
 def main(argv=None) -> int:
