@@ -48,12 +48,9 @@ class GroundPlaneModel(PlaneModel):
     def residuals(self, models, data):
         return super().residuals(models, data) / np.maximum(data[:, 2], 1e-12)
 
-    def score(self, models, data, threshold, scoring):  # no fused kernel for the relative residual
-        r = self.residuals(models, data)
-        t = float(threshold)
-        inl = r <= t
-        cost = np.minimum(r, t) ** 2 if scoring == "msac" else None
-        return (cost.sum(axis=1) if cost is not None else -inl.sum(axis=1).astype(np.float64)), inl.sum(axis=1)
+    # no fused kernel for the relative residual: the engine scores from ``residuals`` (PlaneModel's hook
+    # would use the absolute distance)
+    score = None
 
 
 def camera_height(points: np.ndarray, *, rel_threshold: float = 0.02, min_elevation_deg: float = 8.0,
