@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vo.ground import camera_height
+from vo.ground import camera_height, ground_plane, height_along
 
 
 def _scene(rng, h=1.5, pitch_deg=3.0, n_floor=300, n_wall=300, noise=0.005):
@@ -38,3 +38,38 @@ def test_no_floor_gives_none():
 def test_too_few_points_give_none():
     assert camera_height(_scene(np.random.default_rng(3))[:10]) is None
     assert camera_height(np.full((50, 3), np.nan)) is None
+
+
+def _floor_ahead(rng, h=1.5, pitch_deg=3.0, noise=0.02):
+    """A floor seen only 4-7 m ahead (as from a camera looking forward) and a wall, 2% depth noise; and
+    the floor's normal in the camera frame."""
+    floor = np.c_[rng.uniform(-3, 3, 100), np.full(100, h), rng.uniform(4, 7, 100)]
+    wall = np.c_[rng.uniform(-4, 4, 150), rng.uniform(-3, h, 150), np.full(150, 8.0)]
+    a = np.radians(pitch_deg)
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    P = np.concatenate([floor, wall]) @ Rx.T
+    return P * (1 + noise * rng.standard_normal((len(P), 1))), np.array([0.0, np.cos(a), np.sin(a)])
+
+
+def test_ground_plane_normal_points_down_along_the_floor_normal():
+    P, n = _floor_ahead(np.random.default_rng(4), noise=0.002)
+    normal, h = ground_plane(P)
+    assert np.degrees(np.arccos(min(1.0, normal @ n))) < 0.5
+    assert h == pytest.approx(1.5, rel=0.01)
+
+
+def test_a_known_normal_keeps_the_height_of_a_noisy_floor_far_ahead():
+    # a free plane's tilt error is multiplied by the 4-7 m it extrapolates over; the offset alone is not
+    free, known = [], []
+    for seed in range(20):
+        P, n = _floor_ahead(np.random.default_rng(seed))
+        free.append(ground_plane(P)[1] / 1.5 - 1)
+        known.append(height_along(P, n) / 1.5 - 1)
+    assert np.max(np.abs(known)) < 0.01
+    assert np.sqrt(np.mean(np.square(known))) < 0.3 * np.sqrt(np.mean(np.square(free)))
+
+
+def test_height_along_scales_with_the_points_and_needs_a_floor():
+    P, n = _floor_ahead(np.random.default_rng(5))
+    assert height_along(3.0 * P, n) == pytest.approx(3.0 * height_along(P, n), rel=1e-9)
+    assert height_along(P[100:], n) is None  # the wall alone is no floor below the camera

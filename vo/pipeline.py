@@ -511,16 +511,49 @@ class VisualOdometry:
         self._pending = []
 
     # -- height correction of a segment whose scale came from a prior ----------------------------------
-    def _map_height(self, T_world_kf, P, b) -> float | None:
-        """Camera height of keyframe ``T_world_kf`` above the ground plane of map points ``P`` (world) with
-        triangulation parallax ``b`` (map units, :func:`vo.ground.camera_height`), or None."""
-        from vo.ground import camera_height
-
+    def _map_points_in(self, T_world_kf, P, b) -> np.ndarray | None:
+        """Map points ``P`` (world) of triangulation parallax ``b`` >= the chain's in keyframe
+        ``T_world_kf``'s camera frame, or None when fewer than ``height_min_points``."""
         ok = np.isfinite(P[:, 0]) & (b >= self.tri_scale.min_parallax_deg) if P.shape[0] else np.zeros(0, bool)
         if ok.sum() < self.cfg.height_min_points:
             return None
-        Pc = (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
-        return camera_height(Pc, min_inliers=self.cfg.height_min_inliers)
+        return (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
+
+    def _ground_reference(self) -> tuple[np.ndarray, list[float]] | None:
+        """World-frame ground normal and the camera heights above the ground of the maps remembered before
+        a break (``_height_snapshots``), or None when fewer than two maps show the ground.
+
+        Each map's own plane gives a normal; their mean is the floor's normal in the world, and every
+        height (before and after the break) is then measured along it: a single map's plane is tilted by
+        about a degree by its triangulation errors, which its height (extrapolated from floor points
+        metres ahead) multiplies into several per cent.
+        """
+        from vo.ground import ground_plane, height_along
+
+        maps = [(Pc, T) for Pc, T in ((self._map_points_in(T, P, b), T) for P, b, T in self._height_snapshots)
+                if Pc is not None]
+        normals = []
+        for Pc, T in maps:
+            plane = ground_plane(Pc, min_inliers=self.cfg.height_min_inliers)
+            if plane is not None:
+                normals.append(T[:3, :3] @ plane[0])
+        if len(normals) < 2:
+            return None
+        n = np.mean(normals, axis=0)
+        n /= np.linalg.norm(n)
+        hs = [h for h in (height_along(Pc, T[:3, :3].T @ n, min_inliers=self.cfg.height_min_inliers)
+                          for Pc, T in maps) if h is not None]
+        return n, hs
+
+    def _map_height(self, T_world_kf, P, b, normal_world) -> float | None:
+        """Camera height of keyframe ``T_world_kf`` above the ground of normal ``normal_world`` among map
+        points ``P`` (world, parallax ``b``; map units, :func:`vo.ground.height_along`), or None."""
+        from vo.ground import height_along
+
+        Pc = self._map_points_in(T_world_kf, P, b)
+        if Pc is None:
+            return None
+        return height_along(Pc, T_world_kf[:3, :3].T @ normal_world, min_inliers=self.cfg.height_min_inliers)
 
     def _height_segment(self, res: FrameResult) -> None:
         """Triangulation scale across a break of the track chain (see ``VOConfig.height_correction``).
@@ -533,13 +566,16 @@ class VisualOdometry:
         src = self.tri_scale.last_source
         n = int(self.cfg.height_samples)
         if src in ("depth_prior", "last"):
-            if self._segment is not None:  # a second break inside the segment: give up on it
-                self._segment = None
-                self._release_pending(revise=False)
-            hs = [h for h in (self._map_height(T, P, b) for P, b, T in self._height_snapshots) if h is not None]
-            if len(hs) >= max(2, n // 2) and _spread(hs) <= self.cfg.height_max_spread:
-                self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(hs)), "h": [],
-                                 "start": res.index}
+            if self._segment is not None:
+                # a second break inside the segment (e.g. the first pairs after a turn had too little
+                # parallax to link the next): its frames are chained to the held ones by the prior, so one
+                # correction still serves all of them; heights of the map before it are in other units
+                self._segment["h"] = []
+                return
+            ref = self._ground_reference()
+            if ref is not None and len(ref[1]) >= max(2, n // 2) and _spread(ref[1]) <= self.cfg.height_max_spread:
+                self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
+                                 "normal": ref[0], "start": res.index}
             return
         if src != "map":
             return
@@ -549,7 +585,7 @@ class VisualOdometry:
                 self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
                 del self._height_snapshots[:-n]
             return
-        h = self._map_height(res.T_world_cam, ts._P, ts._b)
+        h = self._map_height(res.T_world_cam, ts._P, ts._b, self._segment["normal"])
         if h is None:
             return
         self._segment["h"].append(h)
