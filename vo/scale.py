@@ -185,8 +185,9 @@ class TrackMapScale:
     """
 
     # off-chain frames (measure) may use map points of lower parallax than the chain: the resection's
-    # weights already discount them, and right after the first pair few points reach min_parallax_deg
-    measure_min_parallax_deg = 0.3
+    # weights already discount them, and right after a slow first pair few points reach even 0.3 deg (30
+    # of 1171 on rotation seed 1, too few for frames that then got no translation at all)
+    measure_min_parallax_deg = 0.2
     max_weight_ratio = 1e9  # cap of a point's weight in the resection's least squares (x median weight)
     # the pairwise chain keeps this pair's points in the scale finally chosen (map, pairwise or prior), not
     # in its own candidate's: otherwise its next distance ratio is off by their quotient
