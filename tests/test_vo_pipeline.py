@@ -398,6 +398,20 @@ def test_scale_across_a_turn_in_place_is_corrected_by_the_camera_height(turn_in_
     assert _ate(s) < 0.5 * _ate(prior)
 
 
+def test_frames_moving_off_after_a_turn_in_place_are_posed_on_the_next_map(turn_in_place, tmp_path):
+    from vo.trajectory import read_tum
+
+    s = _run(turn_in_place, tmp_path)
+    revised = [f for f in s.metrics["failures"] if "on the next pair's map" in f["message"]]
+    assert revised, "no frame after the break waited for the next pair's map"
+    # the camera starts to walk again with every old track lost: no frame may stay put while it moves
+    p = read_tum(tmp_path / "trajectory_tum.txt").poses[:, :3, 3]
+    g = turn_in_place.gt_poses[:, :3, 3]
+    moved = np.linalg.norm(np.diff(g, axis=0), axis=1) > 0.005
+    still = np.linalg.norm(np.diff(p, axis=0), axis=1) < 1e-9
+    assert not np.any(moved & still), np.flatnonzero(moved & still) + 1
+
+
 def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_path):
     from vo.trajectory import read_tum
 

@@ -295,7 +295,9 @@ class VisualOdometry:
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
         self._segment = None  # frames since a chain break, held until the height correction (or None)
         self._height_snapshots = []  # (points, parallax, T_world_kf) of the last maps (for a break)
-        self._pending = []  # (FrameResult, Matches) of frames waiting for the first pair (provisional poses)
+        # (FrameResult, Matches or None, keyframe index) of held frames (provisional poses); with matches:
+        # to be posed on the next pair's map (before the first pair, or after a break of the chain)
+        self._pending = []
         self._released = []  # FrameResults whose provisional pose became final (take_released)
 
     # -- helpers -----------------------------------------------------------------------------------------
@@ -304,9 +306,12 @@ class VisualOdometry:
         res.T_world_cam = T
         m = self._cur_matches
         self._cur_matches = None
-        revisable = (not self._initialised and self.cfg.scale == "triangulation" and not res.keyframe
+        # an off-chain frame whose translation the map could not measure yet (before the first pair, or
+        # after a break of the track chain: its tracks have no points) waits for the next pair's map
+        revisable = (self.cfg.scale == "triangulation" and not res.keyframe
                      and res.status in ("low_parallax", "pure_rotation") and m is not None
-                     and len(m) >= self.cfg.min_matches)
+                     and len(m) >= self.cfg.min_matches
+                     and (not self._initialised or not res.scale_measured))
         if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None)
         if self._T_prev is not None:
@@ -320,7 +325,7 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
-        if self._pending and not self._initialised:  # frames held for the first pair refer to the old
+        if self._pending and self._segment is None:  # frames held for the next pair's map refer to the old
             self._release_pending(revise=False)  # keyframe: they keep their poses
         self._kf_T, self._kf_gt, self._kf_depth, self._kf_index = T, gt_pose, depth, index
         self._kf_features = len(self.frontend.current_keypoints())
@@ -434,7 +439,7 @@ class VisualOdometry:
             if rt is not None:
                 s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
                 if s is not None:
-                    res.scale = s
+                    res.scale, res.scale_measured = s, True
                     return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
         return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
 
@@ -454,7 +459,7 @@ class VisualOdometry:
                                        ids=m.cur_ids, f=0.5 * (self.K[0, 0] + self.K[1, 1]))
         if s is None:
             return None
-        res.scale = s
+        res.scale, res.scale_measured = s, True
         return self._kf_T @ _inv(_pose(np.eye(3), -s * d))
 
     def _skipped_pose(self, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray | None:
@@ -481,7 +486,7 @@ class VisualOdometry:
         s = self._offchain_scale(est, m, est.R, t, gt_pose, depth)
         if s is None:  # "none", or no measurement: rotation only
             return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
-        res.scale = s
+        res.scale, res.scale_measured = s, True
         return self._kf_T @ _inv(_pose(est.R, s * t))
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
@@ -497,16 +502,27 @@ class VisualOdometry:
         out, self._released = self._released, []
         return out
 
+    def _revise_pending(self) -> None:
+        """Pose the held frames matched to the current keyframe on the map of the pair just measured (the
+        keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
+        for i, (res, m, kf) in enumerate(self._pending):
+            if m is None or kf != self._kf_index:
+                continue
+            T = self._skipped_pose(m, None, None, res)
+            if T is None and self.cfg.skip_motion_prior:
+                T = self._motion_prior_pose(m, None, res)
+            if T is not None:
+                res.T_world_cam = _orthonormalise(T)
+                res.message += ("; pose estimated against the first keyframe after the first pair"
+                                if not self._initialised else
+                                "; pose estimated against its keyframe on the next pair's map")
+            self._pending[i] = (res, None, kf)
+
     def _release_pending(self, revise: bool) -> None:
-        for res, m in self._pending:
+        if revise:
+            self._revise_pending()
+        for res, _, _ in self._pending:
             res.provisional = False
-            if revise and m is not None:
-                T = self._skipped_pose(m, None, None, res)
-                if T is None and self.cfg.skip_motion_prior:
-                    T = self._motion_prior_pose(m, None, res)
-                if T is not None:
-                    res.T_world_cam = _orthonormalise(T)
-                    res.message += "; pose estimated against the first keyframe after the first pair"
             self._released.append(res)
         self._pending = []
 
@@ -603,7 +619,7 @@ class VisualOdometry:
             T[:3, 3] = C + lam * (T[:3, 3] - C)
             return T
 
-        for r, _ in self._pending:
+        for r, _, _ in self._pending:
             r.T_world_cam = move(r.T_world_cam)
             if r.points_world is not None:
                 r.points_world = C + lam * (r.points_world - C)
@@ -644,13 +660,13 @@ class VisualOdometry:
             self._release_pending(revise=False)
             return  # this frame goes out right after them
         if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
-            old, _ = self._pending.pop(0)
+            old, _, _ = self._pending.pop(0)
             old.provisional = False
             self._released.append(old)
         res.provisional = True
         self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
                                                                   m.ref_ids.copy(), m.cur_ids.copy(),
-                                                                  m.num_features)))
+                                                                  m.num_features), self._kf_index))
 
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -778,8 +794,11 @@ class VisualOdometry:
         if self.cfg.scale == "triangulation" and self.cfg.height_correction and self._initialised:
             self._height_segment(res)
         res.status, res.keyframe = "ok", True
-        if not self._initialised and self._pending:  # the map exists now: pose the frames that waited for it
-            self._release_pending(revise=True)
+        if self._pending:  # the map exists now: pose the frames that waited for it
+            if self._segment is None:
+                self._release_pending(revise=True)
+            else:  # a height-correction segment keeps holding them (the correction rescales them)
+                self._revise_pending()
         self._initialised = True
         self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
         self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
