@@ -15,8 +15,10 @@ cheirality majority, an exception, an unreadable image) keeps the previous frame
 With the triangulation scale nothing can be scaled before the first pair (it fixes the unit): frames until
 then come back ``provisional`` and are released, with poses estimated against the first keyframe on the
 first pair's map, by :meth:`VisualOdometry.take_released` (``run_sequence`` writes them then, in order).
-The same holds frames after a break of the track chain (every track lost, e.g. in a turn in place: the
-new pair's scale is only a prior) until the new map's ground plane gives the camera height, which rescales
+Likewise an off-chain frame whose translation the map cannot measure (its tracks have no points yet, e.g.
+as the camera walks off after a turn in place) waits for the next pair's map. The loop also holds the
+frames after a break of the track chain (every track lost, e.g. in a turn in place: the new pair's scale
+is only a prior) until the new map's ground plane gives the camera height, which rescales
 them to the height measured before the break (``VOConfig.height_correction``).
 """
 from __future__ import annotations
@@ -74,9 +76,9 @@ class VOConfig:
     # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
     # keeps the median scene depth (TrackMapScale.depth_prior); False: the last baseline is repeated
     scale_depth_prior: bool = True
-    # triangulation scale: frames before the first pair (too little parallax yet) are held back, up to this
-    # many, and get their poses against the first keyframe once the first pair fixes the unit of scale
-    # (VisualOdometry.take_released); 0: they keep the first pose, as before
+    # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
+    # whose translation the map cannot measure, are held back, up to this many, and get their poses against
+    # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose
     max_pending_frames: int = 60
     # triangulation scale: after a break of the track chain (the new pair's baseline then comes from a
     # prior) hold the frames and, once the new map shows the ground plane, rescale them so that the camera
