@@ -197,6 +197,112 @@ def _triangulate(R, t, x1n, x2n):
 
 
 @nb.njit(cache=True, nogil=True)
+def rotation_inliers_kernel(Rs, x1n, x2n, threshold):
+    """Inlier masks (B, N) of rotation-only models x2 ~ R x1 (pure camera rotation), Rs (B, 3, 3): the
+    transfer distance (normalised units) from x2n to R @ [x1n, 1] projected is below ``threshold``
+    (points that R turns behind the camera are outliers)."""
+    n_models, n = Rs.shape[0], x1n.shape[0]
+    out = np.zeros((n_models, n), dtype=np.bool_)
+    t2 = threshold * threshold
+    for b in range(n_models):
+        r00, r01, r02 = Rs[b, 0, 0], Rs[b, 0, 1], Rs[b, 0, 2]
+        r10, r11, r12 = Rs[b, 1, 0], Rs[b, 1, 1], Rs[b, 1, 2]
+        r20, r21, r22 = Rs[b, 2, 0], Rs[b, 2, 1], Rs[b, 2, 2]
+        for i in range(n):
+            u, v = x1n[i, 0], x1n[i, 1]
+            z = r20 * u + r21 * v + r22
+            if z > 1e-9:
+                dx = (r00 * u + r01 * v + r02) / z - x2n[i, 0]
+                dy = (r10 * u + r11 * v + r12) / z - x2n[i, 1]
+                out[b, i] = dx * dx + dy * dy < t2
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _det3(A):
+    return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+            + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+
+
+@nb.njit(cache=True, nogil=True)
+def _proper_rotation(S):
+    """The rotation R maximising trace(R^T S) (3x3 correlation matrix S).
+
+    For det(S) > 0 that is the orthogonal polar factor U V^T of S, found by the scaled Newton iteration
+    X <- (g X + X^-T / g) / 2 (a few 3x3 inverses; a LAPACK SVD per call costs far more); otherwise, or
+    when the iteration does not settle, U diag(1, 1, det(U V^T)) V^T from the SVD.
+    """
+    d = _det3(S)
+    scale = np.sqrt(np.sum(S * S))
+    if d > 1e-12 * scale * scale * scale:
+        X = S.copy()
+        for _ in range(30):
+            dx = _det3(X)
+            # inverse transpose = cofactor matrix / det
+            C = np.empty((3, 3))
+            C[0, 0] = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
+            C[0, 1] = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
+            C[0, 2] = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
+            C[1, 0] = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
+            C[1, 1] = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
+            C[1, 2] = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
+            C[2, 0] = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
+            C[2, 1] = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
+            C[2, 2] = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
+            Xit = C / dx
+            # Frobenius-norm scaling (Higham) speeds up the first steps; none near convergence
+            g = np.sqrt(np.sqrt(np.sum(Xit * Xit) / np.sum(X * X)))
+            Xn = 0.5 * (g * X + Xit / g)
+            delta = np.sum((Xn - X) ** 2)
+            X = Xn
+            if delta < 1e-28 * 3.0:
+                return X
+    U, _, Vt = np.linalg.svd(S)
+    if np.linalg.det(U @ Vt) < 0:
+        U[:, 2] = -U[:, 2]
+    return U @ Vt
+
+
+@nb.njit(cache=True, nogil=True)
+def fit_rotation_kernel(b1, b2, x1n, x2n, pairs, threshold):
+    """Robust rotation-only fit b2 ~ R b1 (unit bearings; x1n/x2n the same points normalised): each row
+    (i, j) of ``pairs`` gives a 2-point rotation (the two bearing pairs plus their cross product), the one
+    with the most inliers (:func:`rotation_inliers_kernel`) is refitted by least squares on its inliers, at
+    most twice. Returns (R, inlier mask)."""
+    n = b1.shape[0]
+    R_best = np.eye(3)
+    best = -1
+    Rs = np.empty((1, 3, 3))
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        ca = np.cross(b1[i], b1[j])
+        cc = np.cross(b2[i], b2[j])
+        S = np.outer(b2[i], b1[i]) + np.outer(b2[j], b1[j]) + np.outer(cc, ca)
+        Rs[0] = _proper_rotation(S)
+        cnt = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0].sum()
+        if cnt > best:
+            best = cnt
+            R_best = Rs[0].copy()
+    Rs[0] = R_best
+    inl = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0]
+    R = R_best
+    for _ in range(2):
+        if inl.sum() < 2:
+            break
+        S = np.zeros((3, 3))
+        for i in range(n):
+            if inl[i]:
+                S += np.outer(b2[i], b1[i])
+        R = _proper_rotation(S)
+        Rs[0] = R
+        new = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0]
+        if np.all(new == inl):
+            break
+        inl = new
+    return R, inl
+
+
+@nb.njit(cache=True, nogil=True)
 def _midpoint(R, t, c, u1, v1, u2, v2):
     """Midpoint of the closest approach of ray 1 (u1, v1, 1) and ray 2 (R^T (u2, v2, 1) from the camera-2
     centre c = -R^T t), camera-1 frame; ok False when the rays are (nearly) parallel."""

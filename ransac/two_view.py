@@ -34,7 +34,7 @@ import numpy as np
 
 from ransac._checks import (as_points, check_camera_matrix, check_choice, check_int, check_positive,
                             check_probability, check_same_length, make_rng)
-from ransac.geometry import decompose_essential, skew
+from ransac.geometry import decompose_essential, fit_rotation_kernel, rotation_inliers_kernel, skew
 
 __all__ = ["RelativePoseResult", "EssentialResult", "FundamentalResult", "estimate_relative_pose",
            "find_essential", "find_fundamental", "recover_pose"]
@@ -253,14 +253,11 @@ def _rotations_from_pairs(S):
     return U @ Vt
 
 
-def _rotation_transfer(R, x1n, x2n):
-    """Distances (B, N) in normalised units between x2n and the projection of R @ [x1n, 1] (R (B,3,3))."""
-    h = np.column_stack([x1n, np.ones(len(x1n))])
-    y = np.matmul(h[None], R.transpose(0, 2, 1))
-    z = y[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.hypot(y[..., 0] / z - x2n[:, 0], y[..., 1] / z - x2n[:, 1])
-    return np.where(z > 1e-9, d, np.inf)
+def _rotation_inliers(R, x1n, x2n, thr):
+    """Inlier masks (B, N) of rotations R (B, 3, 3): transfer distance (normalised units) below ``thr``."""
+    return rotation_inliers_kernel(np.ascontiguousarray(R, dtype=np.float64),
+                                   np.ascontiguousarray(x1n, dtype=np.float64),
+                                   np.ascontiguousarray(x2n, dtype=np.float64), float(thr))
 
 
 def _fit_rotation(x1n, x2n, thr, rng, n_samples=16):
@@ -269,30 +266,13 @@ def _fit_rotation(x1n, x2n, thr, rng, n_samples=16):
     Returns (R, inlier mask) with inliers within ``thr`` (normalised units, transfer distance).
     """
     n = len(x1n)
-    b1, b2 = _bearings(x1n), _bearings(x2n)
     if n < 2:
         return np.eye(3), np.zeros(n, dtype=bool)
     i = rng.integers(0, n, size=(n_samples, 2))
     i[:, 1] = (i[:, 0] + 1 + rng.integers(0, n - 1, size=n_samples)) % n
-    # 2-point rotation: align the two bearing pairs (plus their cross product, to make it full rank)
-    a1, a2 = b1[i[:, 0]], b1[i[:, 1]]
-    c1, c2 = b2[i[:, 0]], b2[i[:, 1]]
-    S = (c1[:, :, None] * a1[:, None, :] + c2[:, :, None] * a2[:, None, :]
-         + np.cross(c1, c2)[:, :, None] * np.cross(a1, a2)[:, None, :])
-    Rs = _rotations_from_pairs(S)
-    d = _rotation_transfer(Rs, x1n, x2n)
-    best = int(np.argmax((d < thr).sum(axis=1)))
-    R = Rs[best]
-    inl = d[best] < thr
-    for _ in range(2):
-        if inl.sum() < 2:
-            break
-        R = _rotations_from_pairs((b2[inl].T @ b1[inl])[None])[0]
-        new = _rotation_transfer(R[None], x1n, x2n)[0] < thr
-        if np.array_equal(new, inl):
-            break
-        inl = new
-    return R, inl
+    x1n = np.ascontiguousarray(x1n, dtype=np.float64)
+    x2n = np.ascontiguousarray(x2n, dtype=np.float64)
+    return fit_rotation_kernel(_bearings(x1n), _bearings(x2n), x1n, x2n, np.ascontiguousarray(i), float(thr))
 
 
 def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
@@ -671,15 +651,16 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     # at least half of what the robust rotation fit has to; only then is that fit run
     m = max(len(sub), 1)
     b1, b2 = _bearings(x1n[sub]), _bearings(x2n[sub])
-    d12 = _rotation_transfer(np.stack(decompose_essential(E)[:2]), x1n[sub], x2n[sub])
-    near = d12[int(np.argmax((d12 < PRECHECK_BAND * thr_transfer).sum(axis=1)))] < PRECHECK_BAND * thr_transfer
+    x1s, x2s = np.ascontiguousarray(x1n[sub]), np.ascontiguousarray(x2n[sub])
+    near12 = _rotation_inliers(np.stack(decompose_essential(E)[:2]), x1s, x2s, PRECHECK_BAND * thr_transfer)
+    near = near12[int(np.argmax(near12.sum(axis=1)))]
     rot_ratio = 0.0
     if near.sum() >= 2:
         R_ls = _rotations_from_pairs((b2[near].T @ b1[near])[None])
-        rot_ratio = float((_rotation_transfer(R_ls, x1n[sub], x2n[sub])[0] < thr_transfer).sum() / m)
+        rot_ratio = float(_rotation_inliers(R_ls, x1s, x2s, thr_transfer)[0].sum() / m)
     R_rot = None
     if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
-        R_rot, rot_inl = _fit_rotation(x1n[sub], x2n[sub], thr_transfer, rng)
+        R_rot, rot_inl = _fit_rotation(x1s, x2s, thr_transfer, rng)
         rot_ratio = max(rot_ratio, rot_inl.sum() / m)
     h_ratio = 0.0
     if planar_check:
@@ -693,7 +674,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     if rot_ratio >= PURE_ROTATION_RATIO and R_rot is not None:
         full = np.zeros(n, dtype=bool)
         # all points the rotation explains, not only the E inliers
-        full[:] = _rotation_transfer(R_rot[None], x1n, x2n)[0] < thr_transfer
+        full[:] = _rotation_inliers(R_rot[None], x1n, x2n, thr_transfer)[0]
         if np.median(flow[full]) < thr:
             return _failure(n, t0, "no motion: the inliers moved less than the threshold", "no_motion",
                             stop_reason="degenerate", **{k: v for k, v in common.items()

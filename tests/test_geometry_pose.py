@@ -131,3 +131,45 @@ def test_choose_pose_ignores_far_points_in_the_vote():
 def test_pose_functions_reject_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def _svd_rotation(S):
+    U, _, Vt = np.linalg.svd(S)
+    if np.linalg.det(U @ Vt) < 0:
+        U[:, 2] = -U[:, 2]
+    return U @ Vt
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(1e-6, 1e3), st.booleans())
+def test_proper_rotation_is_the_svd_solution_for_any_correlation_matrix(seed, scale, flip):
+    from ransac.geometry import _proper_rotation
+
+    S = np.random.default_rng(seed).normal(size=(3, 3)) * scale
+    if flip:  # det(S) < 0: the polar factor is a reflection, the answer is not
+        S[:, 0] = -S[:, 0] if np.linalg.det(S) > 0 else S[:, 0]
+    R = _proper_rotation(S)
+    np.testing.assert_allclose(R, _svd_rotation(S), atol=1e-9)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_fit_rotation_kernel_recovers_a_camera_rotation_among_outliers(seed):
+    from ransac.geometry import fit_rotation_kernel
+
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    angle = rng.uniform(0.01, 0.3)
+    Kx = skew(axis)
+    R = np.eye(3) + np.sin(angle) * Kx + (1 - np.cos(angle)) * Kx @ Kx
+    x1 = rng.uniform(-0.5, 0.5, size=(200, 2))
+    y = np.c_[x1, np.ones(200)] @ R.T
+    x2 = y[:, :2] / y[:, 2:] + rng.normal(scale=1e-4, size=(200, 2))
+    out = rng.random(200) < 0.3
+    x2[out] += rng.uniform(-0.05, 0.05, size=(out.sum(), 2))
+    b = [np.c_[x, np.ones(200)] / np.linalg.norm(np.c_[x, np.ones(200)], axis=1, keepdims=True) for x in (x1, x2)]
+    pairs = np.array([rng.choice(200, 2, replace=False) for _ in range(16)])
+    pairs[0] = rng.choice(np.flatnonzero(~out), 2, replace=False)  # at least one clean sample
+    R_est, inl = fit_rotation_kernel(b[0], b[1], x1, x2, pairs, 1e-3)
+    assert np.mean(inl[~out]) > 0.95
+    assert np.degrees(np.arccos(np.clip((np.trace(R_est.T @ R) - 1) / 2, -1, 1))) < 0.05
