@@ -12,6 +12,7 @@ import numba as nb
 import numpy as np
 
 from ransac._checks import as_points, check_positive, check_same_length
+from ransac.solvers.dlt import _adj3
 
 __all__ = [
     "skew",
@@ -236,20 +237,10 @@ def _proper_rotation(S):
     scale = np.sqrt(np.sum(S * S))
     if d > 1e-12 * scale * scale * scale:
         X = S.copy()
+        C = np.empty((3, 3))
         for _ in range(30):
-            dx = _det3(X)
-            # inverse transpose = cofactor matrix / det
-            C = np.empty((3, 3))
-            C[0, 0] = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]
-            C[0, 1] = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
-            C[0, 2] = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
-            C[1, 0] = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
-            C[1, 1] = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
-            C[1, 2] = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
-            C[2, 0] = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
-            C[2, 1] = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
-            C[2, 2] = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
-            Xit = C / dx
+            _adj3(X, C)
+            Xit = C.T / _det3(X)  # inverse transpose = adjugate^T / det
             # Frobenius-norm scaling (Higham) speeds up the first steps; none near convergence
             g = np.sqrt(np.sqrt(np.sum(Xit * Xit) / np.sum(X * X)))
             Xn = 0.5 * (g * X + Xit / g)
