@@ -86,7 +86,10 @@ class VOConfig:
     height_correction: bool = True
     height_min_points: int = 200  # map points needed to measure the camera height
     height_min_inliers: int = 40  # ground-plane points needed for one height
-    height_samples: int = 8  # heights (keyframes) averaged (median) on each side of the break
+    height_samples: int = 8  # heights (keyframes) averaged (median) after the break
+    # maps remembered before a break (their mean ground normal and median camera height are the reference;
+    # more maps average the tilt of single maps' floors better, a cap keeps memory flat)
+    height_reference_maps: int = 24
     height_max_spread: float = 0.04  # ... only when they agree: median |h - median| <= this x median
     rotation_keyframe_deg: float = 10.0  # pure rotation beyond this (from the keyframe) starts a keyframe
     max_points_world: int = 400  # triangulated points per frame handed out for display
@@ -604,7 +607,7 @@ class VisualOdometry:
         if self._segment is None:  # remember the map; its height is computed only if a break comes
             if np.count_nonzero(ts._b >= ts.min_parallax_deg) >= self.cfg.height_min_points:
                 self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
-                del self._height_snapshots[:-n]
+                del self._height_snapshots[:-max(1, int(self.cfg.height_reference_maps))]
             return
         h = self._map_height(res.T_world_cam, ts._P, ts._b, self._segment["normal"])
         if h is None:
