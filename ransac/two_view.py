@@ -34,7 +34,8 @@ import numpy as np
 
 from ransac._checks import (as_points, check_camera_matrix, check_choice, check_int, check_positive,
                             check_probability, check_same_length, make_rng)
-from ransac.geometry import decompose_essential, fit_rotation_kernel, rotation_inliers_kernel, skew
+from ransac.geometry import (_proper_rotation, decompose_essential, fit_rotation_kernel, rotation_inliers_kernel,
+                             skew)
 
 __all__ = ["RelativePoseResult", "EssentialResult", "FundamentalResult", "estimate_relative_pose",
            "find_essential", "find_fundamental", "recover_pose"]
@@ -241,16 +242,6 @@ def _sampson_inliers(E, x1n, x2n, thr):
 def _bearings(xn):
     b = np.column_stack([xn, np.ones(len(xn))])
     return b / np.linalg.norm(b, axis=1, keepdims=True)
-
-
-def _rotations_from_pairs(S):
-    """Proper rotations R maximising trace(R^T S) for a stack of 3x3 correlation matrices S (B, 3, 3)."""
-    U, _, Vt = np.linalg.svd(S)
-    d = np.sign(np.linalg.det(U @ Vt))
-    d = np.where(d == 0, 1.0, d)
-    U = U.copy()
-    U[:, :, 2] *= d[:, None]
-    return U @ Vt
 
 
 def _rotation_inliers(R, x1n, x2n, thr):
@@ -656,7 +647,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     near = near12[int(np.argmax(near12.sum(axis=1)))]
     rot_ratio = 0.0
     if near.sum() >= 2:
-        R_ls = _rotations_from_pairs((b2[near].T @ b1[near])[None])
+        R_ls = _proper_rotation(np.ascontiguousarray(b2[near].T @ b1[near]))[None]
         rot_ratio = float(_rotation_inliers(R_ls, x1s, x2s, thr_transfer)[0].sum() / m)
     R_rot = None
     if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
