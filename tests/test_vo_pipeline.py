@@ -68,6 +68,21 @@ def test_depth_scale_is_metric(drive_seq, tmp_path):
     assert _ate(s) < 0.01 * _path_length(drive_seq)
 
 
+def test_exact_tracks_give_a_near_exact_triangulation_scale_trajectory(drive, drive_seq, tmp_path):
+    # the estimator and the scale chain on their own: the oracle front end puts every clean track at the
+    # exact projection of its corner's 3-D point, so what is left is the loop's own error (measured 3e-5 of
+    # the path; the KLT front end gives 5e-4)
+    from vo.synthetic.oracle import OracleKLT, world_of
+
+    fe = OracleKLT(world_of(drive), drive_seq.K, drive_seq.image_size, mode="exact")
+    s = run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path, rerun=False, progress=False,
+                     frontend=fe, write_plot=False)
+    assert s.metrics["counts"]["failed"] == 0
+    assert _ate(s) < 1e-4 * _path_length(drive_seq)
+    # the oracle measured the KLT positions before replacing them: within a pixel at the median
+    assert 0.0 < np.median(np.concatenate(fe.errors)) < 1.0
+
+
 def test_one_pose_per_frame_in_order(drive_seq, tmp_path):
     from vo.trajectory import read_kitti, read_tum
 
