@@ -222,6 +222,23 @@ def test_frames_before_the_first_pair_are_posed_once_it_is_found(drive_seq, tmp_
     assert np.all(np.diff(frac_est[1:k]) > 0)
 
 
+def test_gt_scale_frames_before_the_first_pair_move_by_their_ground_truth_length(drive_seq, tmp_path):
+    from vo.trajectory import read_tum
+
+    s = _run(drive_seq, tmp_path, scale="gt")
+    st = s.metrics["per_frame"]["status"]
+    k = st.index("ok")
+    assert k >= 4 and all(x == "low_parallax" for x in st[1:k])
+    tum = read_tum(tmp_path / "trajectory_tum.txt")
+    np.testing.assert_allclose(tum.timestamps, drive_seq.timestamps, atol=1e-6)
+    # before the fix they sat at the first pose while the camera crept forward (7 cm by frame 5)
+    p, g = tum.poses[:k, :3, 3], drive_seq.gt_poses[:k, :3, 3]
+    moved = np.linalg.norm(g - g[0], axis=1)
+    assert moved[k - 1] > 0.02
+    np.testing.assert_allclose(np.linalg.norm(p - p[0], axis=1), moved, atol=1e-6)  # ground-truth lengths
+    assert np.all(np.linalg.norm(p - g, axis=1) < 0.2 * moved + 1e-3)
+
+
 def test_ctrl_c_while_waiting_for_the_first_pair_keeps_the_frames(drive_seq, tmp_path):
     from vo.frontend import KLTFrontend
     from vo.trajectory import read_tum

@@ -15,6 +15,8 @@ cheirality majority, an exception, an unreadable image) keeps the previous frame
 With the triangulation scale nothing can be scaled before the first pair (it fixes the unit): frames until
 then come back ``provisional`` and are released, with poses estimated against the first keyframe on the
 first pair's map, by :meth:`VisualOdometry.take_released` (``run_sequence`` writes them then, in order).
+With the gt scale they wait as well: a slow start moves too little for a direction of its own, so they
+are posed once the first pair gives one (at their ground-truth distance from the first keyframe).
 Likewise an off-chain frame whose translation the map cannot measure (its tracks have no points yet, e.g.
 as the camera walks off after a turn in place) waits for the next pair's map. The loop also holds the
 frames after a break of the track chain (every track lost, e.g. in a turn in place: the new pair's scale
@@ -78,7 +80,8 @@ class VOConfig:
     scale_depth_prior: bool = True
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
-    # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose
+    # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
+    # gt scale: frames before the first pair are held the same way (posed with the first pair's direction)
     max_pending_frames: int = 60
     # triangulation scale: after a break of the track chain (the new pair's baseline then comes from a
     # prior) hold the frames and, once the new map shows the ground plane, rescale them so that the camera
@@ -298,10 +301,11 @@ class VisualOdometry:
         self._kf_features = 0
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
+        self._cur_gt = None  # ... and its ground-truth pose (held with it when it waits for the first pair)
         self._segment = None  # frames since a chain break, held until the height correction (or None)
         self._height_snapshots = []  # (points, parallax, T_world_kf) of the last maps (for a break)
-        # (FrameResult, Matches or None, keyframe index) of held frames (provisional poses); with matches:
-        # to be posed on the next pair's map (before the first pair, or after a break of the chain)
+        # (FrameResult, Matches or None, keyframe index, gt pose or None) of held frames (provisional poses);
+        # with matches: to be posed on the next pair's map (before the first pair, or after a break of the chain)
         self._pending = []
         self._released = []  # FrameResults whose provisional pose became final (take_released)
 
@@ -313,12 +317,15 @@ class VisualOdometry:
         self._cur_matches = None
         # an off-chain frame whose translation the map could not measure yet (before the first pair, or
         # after a break of the track chain: its tracks have no points) waits for the next pair's map
-        revisable = (self.cfg.scale == "triangulation" and not res.keyframe
-                     and res.status in ("low_parallax", "pure_rotation") and m is not None
-                     and len(m) >= self.cfg.min_matches
-                     and (not self._initialised or not res.scale_measured))
+        # (with the gt scale, frames before the first pair wait too: their motion is too small for a direction
+        # of its own, the first pair's direction then places them at their ground-truth distance)
+        waits = ((self.cfg.scale == "triangulation" and (not self._initialised or not res.scale_measured))
+                 or (self.cfg.scale == "gt" and not self._initialised))
+        revisable = (waits and not res.keyframe and res.status in ("low_parallax", "pure_rotation")
+                     and m is not None and len(m) >= self.cfg.min_matches)
         if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
-            self._hold(res, m if revisable else None)
+            self._hold(res, m if revisable else None, self._cur_gt if revisable else None)
+        self._cur_gt = None
         if self._T_prev is not None:
             self._velocity = _inv(self._T_prev) @ T
         self._T_prev = T
@@ -497,10 +504,10 @@ class VisualOdometry:
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Held-back frames whose poses are now final, oldest first (``final``: all still held, as they are).
 
-        With the triangulation scale, frames before the first pair come back from :meth:`process` with
-        ``provisional=True`` and the first keyframe's pose; once the first pair is accepted each is estimated
-        against the first keyframe and scaled on the new map (or keeps that pose when it cannot be), and is
-        released here. So are off-chain frames whose translation the map could not measure (posed on the
+        With the triangulation (or gt) scale, frames before the first pair come back from :meth:`process`
+        with ``provisional=True`` and the first keyframe's pose; once the first pair is accepted each is
+        estimated against the first keyframe and scaled on the new map (gt: its ground-truth distance), or
+        keeps that pose when it cannot be, and is released here. So are off-chain frames whose translation the map could not measure (posed on the
         next pair's map) and the frames of a height-correction segment (rescaled). Frames that come after a
         held one are held too, so the released frames are in order. A caller that writes poses as it goes
         holds provisional frames until released.
@@ -513,23 +520,23 @@ class VisualOdometry:
     def _revise_pending(self) -> None:
         """Pose the held frames matched to the current keyframe on the map of the pair just measured (the
         keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
-        for i, (res, m, kf) in enumerate(self._pending):
+        for i, (res, m, kf, gt) in enumerate(self._pending):
             if m is None or kf != self._kf_index:
                 continue
-            T = self._skipped_pose(m, None, None, res)
+            T = self._skipped_pose(m, gt, None, res)
             if T is None and self.cfg.skip_motion_prior:
-                T = self._motion_prior_pose(m, None, res)
+                T = self._motion_prior_pose(m, gt, res)
             if T is not None:
                 res.T_world_cam = _orthonormalise(T)
                 res.message += ("; pose estimated against the first keyframe after the first pair"
                                 if not self._initialised else
                                 "; pose estimated against its keyframe on the next pair's map")
-            self._pending[i] = (res, None, kf)
+            self._pending[i] = (res, None, kf, None)
 
     def _release_pending(self, revise: bool) -> None:
         if revise:
             self._revise_pending()
-        for res, _, _ in self._pending:
+        for res, *_ in self._pending:
             res.provisional = False
             self._released.append(res)
         self._pending = []
@@ -627,7 +634,7 @@ class VisualOdometry:
             T[:3, 3] = C + lam * (T[:3, 3] - C)
             return T
 
-        for r, _, _ in self._pending:
+        for r, *_ in self._pending:
             r.T_world_cam = move(r.T_world_cam)
             if r.points_world is not None:
                 r.points_world = C + lam * (r.points_world - C)
@@ -656,7 +663,7 @@ class VisualOdometry:
         self._height_snapshots = []
         self._release_pending(revise=False)
 
-    def _hold(self, res: FrameResult, m: Matches | None) -> None:
+    def _hold(self, res: FrameResult, m: Matches | None, gt_pose=None) -> None:
         """Keep a frame whose pose may still change: before the first pair it is re-estimated then (with its
         matches ``m``), in a height-correction segment it is rescaled, else it only keeps its place in the
         order (``m`` None). At most ``max_pending_frames`` are held."""
@@ -668,13 +675,14 @@ class VisualOdometry:
             self._release_pending(revise=False)
             return  # this frame goes out right after them
         if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
-            old, _, _ = self._pending.pop(0)
+            old, *_ = self._pending.pop(0)
             old.provisional = False
             self._released.append(old)
         res.provisional = True
         self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
                                                                   m.ref_ids.copy(), m.cur_ids.copy(),
-                                                                  m.num_features), self._kf_index))
+                                                                  m.num_features), self._kf_index,
+                               gt_pose))
 
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -700,6 +708,7 @@ class VisualOdometry:
                 return self._finish(res, t0)
             return self._finish(self._degrade(res, f"front end failed: {exc}", gt_pose, depth), t0)
         self._cur_matches = m
+        self._cur_gt = gt_pose
         res.num_matches = len(m)
         res.num_features = m.num_features
         res.keypoints = m.cur
