@@ -112,6 +112,22 @@ def test_run_writes_every_output(small, tmp_path, capsys):
     assert report.ok, report.summary()
 
 
+def test_align_tracks_runs_and_is_recorded_in_the_metrics(small, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "o"
+    assert main(["run", str(small), "--out", str(out), "-q", "--no-rerun", "--start", "25", "--max-frames", "10",
+                 "--align-tracks"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["config"]["frontend_options"] == {"align": True}
+    assert m["counts"]["failed"] == 0 and m["frames"] == 10
+
+
+def test_align_tracks_with_orb_is_exit_2(small, tmp_path, capsys):
+    line = _bad(capsys, ["run", str(small), "--out", str(tmp_path / "o"), "-q", "--frontend", "orb", "--align-tracks"])
+    assert "--align-tracks" in line
+
+
 def test_quiet_run_prints_nothing(small, tmp_path, capsys):
     assert main(["run", str(small), "--out", str(tmp_path / "o"), "-q", "--no-rerun", "--max-frames", "4"]) == 0
     captured = capsys.readouterr()

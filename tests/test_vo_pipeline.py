@@ -60,6 +60,14 @@ def test_triangulation_scale_tracks_the_rendered_drive(drive_seq, tmp_path):
     assert _ate(s) < 0.02 * _path_length(drive_seq)
 
 
+def test_aligned_tracks_track_the_rendered_drive(drive_seq, tmp_path):
+    # the front end with vo.patch_align (tracks anchored to their first patch) in the whole loop. At this
+    # reduced size it is not better than plain KLT (0.0077 vs 0.0056 m); at 1241x376 it is (scripts/bench_vo.py)
+    s = _run(drive_seq, tmp_path, scale="gt", frontend_options={"align": True})
+    assert s.metrics["counts"]["failed"] == 0
+    assert _ate(s) < 0.005 * _path_length(drive_seq)
+
+
 def test_depth_scale_is_metric(drive_seq, tmp_path):
     s = _run(drive_seq, tmp_path, scale="depth")
     ev = s.metrics["evaluation"]

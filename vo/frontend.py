@@ -3,7 +3,9 @@
 Two front ends share one interface (:class:`Frontend`):
 
 - ``"klt"`` (default): FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
-  pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain;
+  pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain; optionally
+  (``align=True``) each track is then re-aligned to the patch it was detected on (:mod:`vo.patch_align`),
+  which removes LK's frame-to-frame drift and drops tracks that no longer look like their corner;
 - ``"orb"``: ORB keypoints matched to the keyframe's with a Hamming brute-force matcher, Lowe's ratio test
   and a mutual (cross) check.
 
@@ -23,6 +25,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from vo.patch_align import PatchAligner, Templates
 
 FRONTENDS = ("klt", "orb")
 
@@ -161,6 +165,8 @@ class KLTFrontend(Frontend):
 
     ``max_features`` is the target number of tracks; corners are re-detected (filling empty buckets only)
     when fewer than ``min_tracks`` survive. ``fb_threshold`` (px) bounds the forward-backward error.
+    ``align``: after each LK step, refine every track against its first patch (affine warp, gain and bias,
+    :class:`vo.patch_align.PatchAligner` with ``align_options``) and drop those that fail.
     """
 
     name = "klt"
@@ -168,7 +174,8 @@ class KLTFrontend(Frontend):
     def __init__(self, K, image_size, dist=None, *, detector: str = "fast", max_features: int = 1200,
                  min_tracks: int | None = None, grid: tuple[int, int] | None = None, fast_threshold: int = 20,
                  min_distance: float = 8.0, win_size: int = 11, max_level: int = 3, lk_iterations: int = 10,
-                 fb_threshold: float = 1.0, fb_max_level: int = 0, border: int = 8):
+                 fb_threshold: float = 1.0, fb_max_level: int = 0, border: int = 8, align: bool = False,
+                 align_options: dict | None = None):
         if detector not in ("fast", "gftt"):
             raise ValueError(f"detector must be 'fast' or 'gftt', got {detector!r}")
         self.undistort = _Undistorter(K, dist)
@@ -189,6 +196,7 @@ class KLTFrontend(Frontend):
         self.fb_threshold = float(fb_threshold)
         self.fb_max_level = int(fb_max_level)  # pyramid levels of the backward (check) pass
         self.border = int(border)
+        self.aligner = PatchAligner(**(align_options or {})) if align else None
         self._next_id = 0
         self.reset()
 
@@ -200,6 +208,13 @@ class KLTFrontend(Frontend):
         self._ref = np.zeros((0, 2))  # undistorted pixels in the keyframe (NaN: not in the keyframe)
         self._scores = np.zeros(0)
         self._cur_und = np.zeros((0, 2))
+        self._tpl = self.aligner.empty() if self.aligner is not None else None
+        self._img_f = None  # float32 copy of the newest image (for the aligner)
+
+    def _float(self, image: np.ndarray) -> np.ndarray:
+        if self._img_f is None or self._img_f[0] is not image:
+            self._img_f = (image, image.astype(np.float32))
+        return self._img_f[1]
 
     # -- detection -----------------------------------------------------------------------------------
     def _detect(self, image: np.ndarray, existing: np.ndarray, want: int) -> np.ndarray:
@@ -239,6 +254,8 @@ class KLTFrontend(Frontend):
         self._cur_und = np.concatenate([self._cur_und, und])
         self._ref = np.concatenate([self._ref, und if with_ref else np.full_like(und, np.nan)])
         self._scores = np.concatenate([self._scores, np.zeros(new.shape[0])])
+        if self.aligner is not None:
+            self._tpl = Templates.concat(self._tpl, self.aligner.extract(self._float(image), new))
 
     # -- tracking ------------------------------------------------------------------------------------
     def track(self, image: np.ndarray) -> Matches:
@@ -251,6 +268,8 @@ class KLTFrontend(Frontend):
             self._ref = np.zeros((0, 2))
             self._scores = np.zeros(0)
             self._cur_und = np.zeros((0, 2))
+            if self.aligner is not None:
+                self._tpl = self.aligner.empty()
             return Matches.empty()
         p0 = np.ascontiguousarray(self._pts.reshape(-1, 1, 2))
         p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **self.lk_params)
@@ -265,6 +284,18 @@ class KLTFrontend(Frontend):
         w, h = self.image_size
         ok = ((st.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold) & np.isfinite(p1).all(axis=1)
               & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1))
+        if self.aligner is not None:
+            tpl = self._tpl.take(ok)
+            c, A, _, good = self.aligner.align(self._float(image), tpl, p1[ok])
+            idx = np.flatnonzero(ok)
+            ok[idx[~good]] = False
+            tpl.A = A
+            tpl = tpl.take(good)
+            p1[idx[good]] = c[good]
+            fresh = self.aligner.needs_refresh(tpl.A)
+            if fresh.any():
+                tpl.put(fresh, self.aligner.extract(self._float(image), p1[ok][fresh]))
+            self._tpl = tpl
         self._pts = p1[ok].astype(np.float32)
         self._ids = self._ids[ok]
         self._ref = self._ref[ok]
@@ -284,6 +315,8 @@ class KLTFrontend(Frontend):
                 mask[np.flatnonzero(has_ref)[~keep]] = False
             self._pts, self._ids = self._pts[mask], self._ids[mask]
             self._cur_und, self._scores = self._cur_und[mask], self._scores[mask]
+            if self._tpl is not None:
+                self._tpl = self._tpl.take(mask)
         self._ref = self._cur_und.copy()
         if self._prev_img is not None and self._pts.shape[0] < self.min_tracks:
             self._add(self._prev_img, with_ref=True)

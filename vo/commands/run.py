@@ -41,6 +41,11 @@ def add_arguments(parser):
     parser.add_argument("--frontend", default="klt", choices=FRONTENDS,
                         help="klt: FAST corners + pyramidal Lucas-Kanade tracking with forward-backward check "
                              "(default, fast); orb: ORB descriptors, ratio test + mutual check")
+    parser.add_argument("--align-tracks", action="store_true",
+                        help="klt only: anchor every track to the patch it was detected on (affine alignment "
+                             "after each LK step, vo.patch_align), so tracks do not drift off their corners and "
+                             "occlusion T-junctions are dropped; more accurate on rendered sequences, about "
+                             "10-20 ms more per frame (off by default)")
     parser.add_argument("--solver", default="5pt", choices=SOLVERS,
                         help="minimal solver inside RANSAC: 5pt (five-point essential matrix, default) or 8pt")
     parser.add_argument("--scale", default="triangulation", choices=SCALES,
@@ -66,9 +71,13 @@ def main(args) -> int:
         raise VOError(f"--max-frames must be at least 1, got {args.max_frames}")
     if args.start < 0:
         raise VOError(f"--start must be >= 0, got {args.start}")
+    if args.align_tracks and args.frontend != "klt":
+        raise VOError("--align-tracks needs --frontend klt")
     seq = _open(args.sequence)
     out = prepare_output(args.out, seq.name)
     cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed)
+    if args.align_tracks:
+        cfg.frontend_options = {**cfg.frontend_options, "align": True}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames,
                            rerun=not args.no_rerun, progress=not args.quiet)
     if not args.quiet:
@@ -464,7 +473,8 @@ def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrup
         "config": {"frontend": cfg.frontend, "solver": cfg.solver, "scale": cfg.scale, "estimator": cfg.estimator,
                    "threshold_px": cfg.threshold, "confidence": cfg.confidence,
                    "max_iterations": cfg.max_iterations, "refine": cfg.refine, "min_parallax_px": cfg.min_parallax_px,
-                   "seed": cfg.seed, "start": start, "max_frames": max_frames},
+                   "seed": cfg.seed, "start": start, "max_frames": max_frames,
+                   "frontend_options": dict(cfg.frontend_options)},
         "fps": done / elapsed if elapsed > 0 else 0.0, "elapsed_s": elapsed,
         "counts": counts, "failures": failures, "per_frame": per,
     }

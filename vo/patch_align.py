@@ -1,0 +1,187 @@
+"""Template-anchored affine patch alignment: keeps KLT tracks on the corner they started on.
+
+Frame-to-frame Lucas-Kanade adds a small error every frame, and a translation-only window drifts
+systematically when the patch scales or shears (forward motion) or when the corner is an occlusion
+T-junction whose two sides move differently. Here every track keeps the patch it was detected on (its
+*template*); after each LK step the track's affine warp of that template is refined against the new
+image (inverse-compositional Gauss-Newton on zero-mean, unit-variance patches, so gain and bias changes
+are absorbed), which pulls the position back onto the original corner, and the zero-mean normalised
+cross-correlation (ZNCC) of the aligned patch tells whether it is still the same corner.
+
+Conventions: positions are raw image pixels (x right, y down, pixel centres at integers); a warp is
+``x_image = c + A @ d`` for template offsets ``d`` (px, centred on the detection), ``A`` (2x2) and ``c``
+the track's position. Everything is vectorised over tracks; images are sampled with ``cv2.remap``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+def _grid(size: int) -> np.ndarray:
+    """Template offsets (P*P, 2) of a ``size`` x ``size`` patch centred on 0 (row-major, x fastest)."""
+    r = np.arange(size, dtype=np.float64) - 0.5 * (size - 1)
+    dx, dy = np.meshgrid(r, r)
+    return np.c_[dx.ravel(), dy.ravel()]
+
+
+def _sample(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a float32 image at (x, y) arrays of one shape (border: replicated)."""
+    return cv2.remap(image, x.astype(np.float32, copy=False), y.astype(np.float32, copy=False), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+
+
+def _normalise(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows to zero mean and unit standard deviation; also returns the standard deviations."""
+    p = p - p.mean(axis=1, keepdims=True)
+    s = np.sqrt(np.mean(p * p, axis=1))
+    return p / np.maximum(s, 1e-6)[:, None], s
+
+
+@dataclass
+class Templates:
+    """Per-track templates (rows match the tracks): normalised patch, steepest-descent images, H^-1."""
+
+    patch: np.ndarray  # (N, P*P) zero-mean unit-variance template
+    gx: np.ndarray  # (N, P*P) its x gradient
+    gy: np.ndarray  # (N, P*P) its y gradient
+    hinv: np.ndarray  # (N, 6, 6) inverse Gauss-Newton Hessians
+    contrast: np.ndarray  # (N,) template standard deviation (grey levels)
+    A: np.ndarray  # (N, 2, 2) current warp of each template
+
+    FIELDS = ("patch", "gx", "gy", "hinv", "contrast", "A")
+
+    def take(self, index) -> "Templates":
+        return Templates(*(getattr(self, f)[index] for f in self.FIELDS))
+
+    def put(self, index, other: "Templates") -> None:
+        """Replace the rows ``index`` by ``other``'s."""
+        for f in self.FIELDS:
+            getattr(self, f)[index] = getattr(other, f)
+
+    @staticmethod
+    def concat(a: "Templates", b: "Templates") -> "Templates":
+        return Templates(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in Templates.FIELDS))
+
+    def __len__(self) -> int:
+        return int(self.patch.shape[0])
+
+
+class PatchAligner:
+    """Extracts templates at detections and aligns them in later images (see the module docstring).
+
+    ``size``: template side (px, odd); ``iterations``: Gauss-Newton steps per image; ``min_zncc``: tracks
+    whose aligned patch correlates less are reported as lost; ``max_shift``: px the alignment may move a
+    track away from its LK position before it counts as lost; ``max_scale``: a template is re-extracted
+    from the current image when its warp scales the patch beyond this factor (or below its inverse).
+    """
+
+    def __init__(self, *, size: int = 11, iterations: int = 4, min_zncc: float = 0.95, max_shift: float = 2.0,
+                 max_scale: float = 1.5, tol: float = 0.01, zncc_mads: float | None = 3.0,
+                 min_zncc_floor: float = 0.7):
+        if size < 3 or size % 2 == 0:
+            raise ValueError(f"template size must be an odd number >= 3, got {size}")
+        self.size = int(size)
+        self.iterations = int(iterations)
+        self.min_zncc = float(min_zncc)
+        self.max_shift = float(max_shift)
+        self.max_scale = float(max_scale)
+        self.tol = float(tol)
+        self.zncc_mads = None if zncc_mads is None else float(zncc_mads)
+        self.min_zncc_floor = float(min_zncc_floor)
+        self._d = _grid(self.size)
+        self._d_ext = _grid(self.size + 2)
+
+    def empty(self) -> Templates:
+        n = self.size * self.size
+        z = np.zeros((0, n), dtype=np.float32)
+        return Templates(z, z.copy(), z.copy(), np.zeros((0, 6, 6)), np.zeros(0), np.zeros((0, 2, 2)))
+
+    def extract(self, image_f: np.ndarray, pts: np.ndarray) -> Templates:
+        """Templates at ``pts`` (N, 2) of a float32 image (identity warps)."""
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        n = pts.shape[0]
+        if n == 0:
+            return self.empty()
+        P = self.size
+        d = self._d_ext
+        big = _sample(image_f, pts[:, :1] + d[None, :, 0], pts[:, 1:] + d[None, :, 1]).astype(np.float64).reshape(n, P + 2, P + 2)
+        patch = big[:, 1:-1, 1:-1].reshape(n, -1)
+        gx = 0.5 * (big[:, 1:-1, 2:] - big[:, 1:-1, :-2]).reshape(n, -1)
+        gy = 0.5 * (big[:, 2:, 1:-1] - big[:, :-2, 1:-1]).reshape(n, -1)
+        patch, s = _normalise(patch)
+        inv = 1.0 / np.maximum(s, 1e-6)[:, None]
+        gx, gy = gx * inv, gy * inv
+        dx, dy = self._d[None, :, 0], self._d[None, :, 1]
+        # steepest-descent images: d W / d p at p = 0 for W(d; p) = (I + [[p0, p1], [p2, p3]]) d + (p4, p5)
+        sd = np.stack([gx * dx, gx * dy, gy * dx, gy * dy, gx, gy], axis=1)  # (N, 6, P*P)
+        H = sd @ sd.transpose(0, 2, 1)
+        H += 1e-9 * np.eye(6)[None] * np.trace(H, axis1=1, axis2=2)[:, None, None]
+        hinv = np.linalg.inv(H)
+        A = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
+        f32 = np.float32
+        return Templates(patch.astype(f32), gx.astype(f32), gy.astype(f32), hinv, s, A)
+
+    def align(self, image_f: np.ndarray, tpl: Templates, pts: np.ndarray):
+        """Refine tracks at LK positions ``pts`` (N, 2) against their templates in a float32 image.
+
+        Returns (positions (N, 2), warps (N, 2, 2), zncc (N,), ok (N,) bool). ``ok`` is False for tracks
+        that moved more than ``max_shift`` from ``pts``, correlate below ``min_zncc`` or whose warp became
+        degenerate; their outputs are meaningless.
+        """
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+        n = pts.shape[0]
+        if n == 0:
+            return pts.copy(), np.zeros((0, 2, 2)), np.zeros(0), np.zeros(0, dtype=bool)
+        c = pts.copy()
+        A = tpl.A.copy()
+        zncc = np.full(n, -1.0)
+        basis = np.c_[self._d, np.ones(self._d.shape[0])].astype(np.float32)  # (P*P, 3): dx, dy, 1
+        dx, dy = basis[None, :, 0], basis[None, :, 1]
+        act = np.arange(n)  # tracks still moving
+        for it in range(self.iterations):
+            ca, Aa = c[act].astype(np.float32), A[act].astype(np.float32)
+            x = ca[:, :1] + Aa[:, 0, :1] * dx + Aa[:, 0, 1:] * dy
+            y = ca[:, 1:] + Aa[:, 1, :1] * dx + Aa[:, 1, 1:] * dy
+            cur, _ = _normalise(_sample(image_f, x, y))
+            err = cur - tpl.patch[act]
+            zncc[act] = 1.0 - 0.5 * np.mean(err * err, axis=1)  # of the warp before this step
+            bx, by = (tpl.gx[act] * err) @ basis, (tpl.gy[act] * err) @ basis  # sd^T err, in sd's order
+            b = np.c_[bx[:, :2], by[:, :2], bx[:, 2], by[:, 2]].astype(np.float64)
+            dp = (tpl.hinv[act] @ b[:, :, None])[:, :, 0]
+            # inverse composition: W <- W o W(dp)^-1
+            m00, m01, m10, m11 = 1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3]
+            det = m00 * m11 - m01 * m10
+            det = np.where(np.abs(det) < 1e-6, 1e-6, det)
+            i00, i01, i10, i11 = m11 / det, -m01 / det, -m10 / det, m00 / det
+            tx = -(i00 * dp[:, 4] + i01 * dp[:, 5])
+            ty = -(i10 * dp[:, 4] + i11 * dp[:, 5])
+            Ao = A[act]
+            step = np.c_[Ao[:, 0, 0] * tx + Ao[:, 0, 1] * ty, Ao[:, 1, 0] * tx + Ao[:, 1, 1] * ty]
+            c[act] += step
+            A[act] = np.stack([Ao[:, :, 0] * i00[:, None] + Ao[:, :, 1] * i10[:, None],
+                               Ao[:, :, 0] * i01[:, None] + Ao[:, :, 1] * i11[:, None]], axis=2)
+            # converged: the centre moved less than tol px and the patch corners less than 2 tol px
+            moving = (np.abs(step).max(axis=1) > self.tol) | (np.abs(dp[:, :4]).max(axis=1) * self.size > 4 * self.tol)
+            act = act[moving]
+            if act.size == 0:
+                break
+        detA = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        ok = np.isfinite(c).all(axis=1) & (np.linalg.norm(c - pts, axis=1) <= self.max_shift) & (detA > 0.1)
+        ok &= zncc >= self.zncc_threshold(zncc[ok])
+        return c, A, zncc, ok
+
+    def zncc_threshold(self, zncc: np.ndarray) -> float:
+        """Lowest ZNCC kept: ``min_zncc``, or on noisy images ``zncc_mads`` robust deviations below the median."""
+        if self.zncc_mads is None or zncc.size < 20:
+            return self.min_zncc
+        med = float(np.median(zncc))
+        mad = 1.4826 * float(np.median(np.abs(zncc - med)))
+        return max(min(self.min_zncc, med - self.zncc_mads * mad), self.min_zncc_floor)
+
+    def needs_refresh(self, A: np.ndarray) -> np.ndarray:
+        """Tracks whose warp scales the template beyond ``max_scale`` (re-extract them where they are)."""
+        s = np.sqrt(np.abs(A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]))
+        return (s > self.max_scale) | (s < 1.0 / self.max_scale)
