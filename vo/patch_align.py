@@ -10,13 +10,15 @@ cross-correlation (ZNCC) of the aligned patch tells whether it is still the same
 
 Conventions: positions are raw image pixels (x right, y down, pixel centres at integers); a warp is
 ``x_image = c + A @ d`` for template offsets ``d`` (px, centred on the detection), ``A`` (2x2) and ``c``
-the track's position. Everything is vectorised over tracks; images are sampled with ``cv2.remap``.
+the track's position. Templates are extracted vectorised over tracks (``cv2.remap`` sampling); the
+alignment loop, a few Gauss-Newton steps per track on ~100 pixels, is one compiled (numba) kernel.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 
@@ -38,6 +40,109 @@ def _normalise(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = p - p.mean(axis=1, keepdims=True)
     s = np.sqrt(np.mean(p * p, axis=1))
     return p / np.maximum(s, 1e-6)[:, None], s
+
+
+@numba.njit(cache=True, nogil=True)
+def _align_kernel(img, c, A, patch, gx, gy, hinv, d, iterations, tol, size):
+    """Inverse-compositional affine alignment of each track; updates ``c`` and ``A`` in place, returns ZNCC.
+
+    Per track and iteration: bilinear samples of ``img`` at c + A d (coordinates clamped to the image),
+    normalised to zero mean and unit variance, error against the template, Gauss-Newton step
+    dp = H^-1 sum(sd * err), then W <- W o W(dp)^-1. A track stops when its centre moves less than ``tol``
+    px and its patch corners less than about 2 ``tol``. The ZNCC is that of the last warp sampled.
+    """
+    n, m = patch.shape
+    h, w = img.shape
+    zncc = np.full(n, -1.0)
+    buf = np.empty(m)
+    b = np.empty(6)
+    for k in range(n):
+        for it in range(iterations):
+            a00, a01, a10, a11 = A[k, 0, 0], A[k, 0, 1], A[k, 1, 0], A[k, 1, 1]
+            s1 = 0.0
+            s2 = 0.0
+            for p in range(m):
+                x = c[k, 0] + a00 * d[p, 0] + a01 * d[p, 1]
+                y = c[k, 1] + a10 * d[p, 0] + a11 * d[p, 1]
+                x = min(max(x, 0.0), w - 1.0)
+                y = min(max(y, 0.0), h - 1.0)
+                x0 = min(int(x), w - 2)
+                y0 = min(int(y), h - 2)
+                fx = x - x0
+                fy = y - y0
+                top = img[y0, x0] + fx * (img[y0, x0 + 1] - img[y0, x0])
+                bot = img[y0 + 1, x0] + fx * (img[y0 + 1, x0 + 1] - img[y0 + 1, x0])
+                v = top + fy * (bot - top)
+                buf[p] = v
+                s1 += v
+                s2 += v * v
+            mean = s1 / m
+            sd = np.sqrt(max(s2 / m - mean * mean, 0.0))
+            inv = 1.0 / max(sd, 1e-6)
+            for i in range(6):
+                b[i] = 0.0
+            e2 = 0.0
+            for p in range(m):
+                e = (buf[p] - mean) * inv - patch[k, p]
+                e2 += e * e
+                ex = gx[k, p] * e
+                ey = gy[k, p] * e
+                b[0] += ex * d[p, 0]
+                b[1] += ex * d[p, 1]
+                b[2] += ey * d[p, 0]
+                b[3] += ey * d[p, 1]
+                b[4] += ex
+                b[5] += ey
+            zncc[k] = 1.0 - 0.5 * e2 / m
+            dp0 = dp1 = dp2 = dp3 = dp4 = dp5 = 0.0
+            for j in range(6):
+                dp0 += hinv[k, 0, j] * b[j]
+                dp1 += hinv[k, 1, j] * b[j]
+                dp2 += hinv[k, 2, j] * b[j]
+                dp3 += hinv[k, 3, j] * b[j]
+                dp4 += hinv[k, 4, j] * b[j]
+                dp5 += hinv[k, 5, j] * b[j]
+            m00, m01, m10, m11 = 1.0 + dp0, dp1, dp2, 1.0 + dp3
+            det = m00 * m11 - m01 * m10
+            if abs(det) < 1e-6:
+                det = 1e-6
+            i00, i01, i10, i11 = m11 / det, -m01 / det, -m10 / det, m00 / det
+            tx = -(i00 * dp4 + i01 * dp5)
+            ty = -(i10 * dp4 + i11 * dp5)
+            sx = a00 * tx + a01 * ty
+            sy = a10 * tx + a11 * ty
+            c[k, 0] += sx
+            c[k, 1] += sy
+            A[k, 0, 0] = a00 * i00 + a01 * i10
+            A[k, 0, 1] = a00 * i01 + a01 * i11
+            A[k, 1, 0] = a10 * i00 + a11 * i10
+            A[k, 1, 1] = a10 * i01 + a11 * i11
+            lin = max(max(abs(dp0), abs(dp1)), max(abs(dp2), abs(dp3)))
+            if max(abs(sx), abs(sy)) <= tol and lin * size <= 4.0 * tol:
+                break
+    return zncc
+
+
+@numba.njit(cache=True, nogil=True)
+def _hessians(gx, gy, d):
+    """Gauss-Newton Hessians (N, 6, 6) of the steepest-descent images sd = (gx dx, gx dy, gy dx, gy dy, gx, gy).
+
+    Those are d(template)/dp at p = 0 for the warp W(d; p) = (I + [[p0, p1], [p2, p3]]) d + (p4, p5).
+    """
+    n, m = gx.shape
+    H = np.zeros((n, 6, 6))
+    v = np.empty(6)
+    for k in range(n):
+        for p in range(m):
+            ex, ey, x, y = gx[k, p], gy[k, p], d[p, 0], d[p, 1]
+            v[0], v[1], v[2], v[3], v[4], v[5] = ex * x, ex * y, ey * x, ey * y, ex, ey
+            for i in range(6):
+                for j in range(i, 6):
+                    H[k, i, j] += v[i] * v[j]
+        for i in range(6):
+            for j in range(i):
+                H[k, i, j] = H[k, j, i]
+    return H
 
 
 @dataclass
@@ -114,10 +219,7 @@ class PatchAligner:
         patch, s = _normalise(patch)
         inv = 1.0 / np.maximum(s, 1e-6)[:, None]
         gx, gy = gx * inv, gy * inv
-        dx, dy = self._d[None, :, 0], self._d[None, :, 1]
-        # steepest-descent images: d W / d p at p = 0 for W(d; p) = (I + [[p0, p1], [p2, p3]]) d + (p4, p5)
-        sd = np.stack([gx * dx, gx * dy, gy * dx, gy * dy, gx, gy], axis=1)  # (N, 6, P*P)
-        H = sd @ sd.transpose(0, 2, 1)
+        H = _hessians(gx, gy, self._d)
         H += 1e-9 * np.eye(6)[None] * np.trace(H, axis1=1, axis2=2)[:, None, None]
         hinv = np.linalg.inv(H)
         A = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
@@ -136,38 +238,10 @@ class PatchAligner:
         if n == 0:
             return pts.copy(), np.zeros((0, 2, 2)), np.zeros(0), np.zeros(0, dtype=bool)
         c = pts.copy()
-        A = tpl.A.copy()
-        zncc = np.full(n, -1.0)
-        basis = np.c_[self._d, np.ones(self._d.shape[0])].astype(np.float32)  # (P*P, 3): dx, dy, 1
-        dx, dy = basis[None, :, 0], basis[None, :, 1]
-        act = np.arange(n)  # tracks still moving
-        for it in range(self.iterations):
-            ca, Aa = c[act].astype(np.float32), A[act].astype(np.float32)
-            x = ca[:, :1] + Aa[:, 0, :1] * dx + Aa[:, 0, 1:] * dy
-            y = ca[:, 1:] + Aa[:, 1, :1] * dx + Aa[:, 1, 1:] * dy
-            cur, _ = _normalise(_sample(image_f, x, y))
-            err = cur - tpl.patch[act]
-            zncc[act] = 1.0 - 0.5 * np.mean(err * err, axis=1)  # of the warp before this step
-            bx, by = (tpl.gx[act] * err) @ basis, (tpl.gy[act] * err) @ basis  # sd^T err, in sd's order
-            b = np.c_[bx[:, :2], by[:, :2], bx[:, 2], by[:, 2]].astype(np.float64)
-            dp = (tpl.hinv[act] @ b[:, :, None])[:, :, 0]
-            # inverse composition: W <- W o W(dp)^-1
-            m00, m01, m10, m11 = 1.0 + dp[:, 0], dp[:, 1], dp[:, 2], 1.0 + dp[:, 3]
-            det = m00 * m11 - m01 * m10
-            det = np.where(np.abs(det) < 1e-6, 1e-6, det)
-            i00, i01, i10, i11 = m11 / det, -m01 / det, -m10 / det, m00 / det
-            tx = -(i00 * dp[:, 4] + i01 * dp[:, 5])
-            ty = -(i10 * dp[:, 4] + i11 * dp[:, 5])
-            Ao = A[act]
-            step = np.c_[Ao[:, 0, 0] * tx + Ao[:, 0, 1] * ty, Ao[:, 1, 0] * tx + Ao[:, 1, 1] * ty]
-            c[act] += step
-            A[act] = np.stack([Ao[:, :, 0] * i00[:, None] + Ao[:, :, 1] * i10[:, None],
-                               Ao[:, :, 0] * i01[:, None] + Ao[:, :, 1] * i11[:, None]], axis=2)
-            # converged: the centre moved less than tol px and the patch corners less than 2 tol px
-            moving = (np.abs(step).max(axis=1) > self.tol) | (np.abs(dp[:, :4]).max(axis=1) * self.size > 4 * self.tol)
-            act = act[moving]
-            if act.size == 0:
-                break
+        A = np.ascontiguousarray(tpl.A, dtype=np.float64).copy()
+        img = np.ascontiguousarray(image_f, dtype=np.float32)
+        zncc = _align_kernel(img, c, A, tpl.patch, tpl.gx, tpl.gy, tpl.hinv, self._d, self.iterations, self.tol,
+                             float(self.size))
         detA = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
         ok = np.isfinite(c).all(axis=1) & (np.linalg.norm(c - pts, axis=1) <= self.max_shift) & (detA > 0.1)
         ok &= zncc >= self.zncc_threshold(zncc[ok])
