@@ -203,13 +203,17 @@ class KLTFrontend(Frontend):
     def reset(self) -> None:
         """Forget all tracks and the previous image."""
         self._prev_img: np.ndarray | None = None
+        self._img_f = None  # float32 copy of the newest image (for the aligner)
+        self._clear_tracks()
+
+    def _clear_tracks(self) -> None:
+        """Forget all tracks (and their templates), keep the previous image."""
         self._pts = np.zeros((0, 2), dtype=np.float32)  # raw pixels in the newest image
         self._ids = np.zeros(0, dtype=np.int64)
         self._ref = np.zeros((0, 2))  # undistorted pixels in the keyframe (NaN: not in the keyframe)
         self._scores = np.zeros(0)
         self._cur_und = np.zeros((0, 2))
-        self._tpl = self.aligner.empty() if self.aligner is not None else None
-        self._img_f = None  # float32 copy of the newest image (for the aligner)
+        self._tpl = self.aligner.empty() if self.aligner is not None else None  # their templates
 
     def _float(self, image: np.ndarray) -> np.ndarray:
         if self._img_f is None or self._img_f[0] is not image:
@@ -263,13 +267,7 @@ class KLTFrontend(Frontend):
         prev = self._prev_img
         self._prev_img = image
         if prev is None or self._pts.shape[0] == 0:
-            self._pts = np.zeros((0, 2), dtype=np.float32)
-            self._ids = np.zeros(0, dtype=np.int64)
-            self._ref = np.zeros((0, 2))
-            self._scores = np.zeros(0)
-            self._cur_und = np.zeros((0, 2))
-            if self.aligner is not None:
-                self._tpl = self.aligner.empty()
+            self._clear_tracks()
             return Matches.empty()
         p0 = np.ascontiguousarray(self._pts.reshape(-1, 1, 2))
         p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **self.lk_params)

@@ -147,16 +147,15 @@ def _hessians(gx, gy, d):
 
 @dataclass
 class Templates:
-    """Per-track templates (rows match the tracks): normalised patch, steepest-descent images, H^-1."""
+    """Per-track templates (rows match the tracks): normalised patch, its gradients, H^-1, current warp."""
 
     patch: np.ndarray  # (N, P*P) zero-mean unit-variance template
     gx: np.ndarray  # (N, P*P) its x gradient
     gy: np.ndarray  # (N, P*P) its y gradient
     hinv: np.ndarray  # (N, 6, 6) inverse Gauss-Newton Hessians
-    contrast: np.ndarray  # (N,) template standard deviation (grey levels)
     A: np.ndarray  # (N, 2, 2) current warp of each template
 
-    FIELDS = ("patch", "gx", "gy", "hinv", "contrast", "A")
+    FIELDS = ("patch", "gx", "gy", "hinv", "A")
 
     def take(self, index) -> "Templates":
         return Templates(*(getattr(self, f)[index] for f in self.FIELDS))
@@ -169,9 +168,6 @@ class Templates:
     @staticmethod
     def concat(a: "Templates", b: "Templates") -> "Templates":
         return Templates(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in Templates.FIELDS))
-
-    def __len__(self) -> int:
-        return int(self.patch.shape[0])
 
 
 class PatchAligner:
@@ -202,7 +198,7 @@ class PatchAligner:
     def empty(self) -> Templates:
         n = self.size * self.size
         z = np.zeros((0, n), dtype=np.float32)
-        return Templates(z, z.copy(), z.copy(), np.zeros((0, 6, 6)), np.zeros(0), np.zeros((0, 2, 2)))
+        return Templates(z, z.copy(), z.copy(), np.zeros((0, 6, 6)), np.zeros((0, 2, 2)))
 
     def extract(self, image_f: np.ndarray, pts: np.ndarray) -> Templates:
         """Templates at ``pts`` (N, 2) of a float32 image (identity warps)."""
@@ -212,7 +208,8 @@ class PatchAligner:
             return self.empty()
         P = self.size
         d = self._d_ext
-        big = _sample(image_f, pts[:, :1] + d[None, :, 0], pts[:, 1:] + d[None, :, 1]).astype(np.float64).reshape(n, P + 2, P + 2)
+        big = _sample(image_f, pts[:, :1] + d[None, :, 0], pts[:, 1:] + d[None, :, 1])
+        big = big.astype(np.float64).reshape(n, P + 2, P + 2)
         patch = big[:, 1:-1, 1:-1].reshape(n, -1)
         gx = 0.5 * (big[:, 1:-1, 2:] - big[:, 1:-1, :-2]).reshape(n, -1)
         gy = 0.5 * (big[:, 2:, 1:-1] - big[:, :-2, 1:-1]).reshape(n, -1)
@@ -224,7 +221,7 @@ class PatchAligner:
         hinv = np.linalg.inv(H)
         A = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
         f32 = np.float32
-        return Templates(patch.astype(f32), gx.astype(f32), gy.astype(f32), hinv, s, A)
+        return Templates(patch.astype(f32), gx.astype(f32), gy.astype(f32), hinv, A)
 
     def align(self, image_f: np.ndarray, tpl: Templates, pts: np.ndarray):
         """Refine tracks at LK positions ``pts`` (N, 2) against their templates in a float32 image.

@@ -507,10 +507,10 @@ class VisualOdometry:
         With the triangulation (or gt) scale, frames before the first pair come back from :meth:`process`
         with ``provisional=True`` and the first keyframe's pose; once the first pair is accepted each is
         estimated against the first keyframe and scaled on the new map (gt: its ground-truth distance), or
-        keeps that pose when it cannot be, and is released here. So are off-chain frames whose translation the map could not measure (posed on the
-        next pair's map) and the frames of a height-correction segment (rescaled). Frames that come after a
-        held one are held too, so the released frames are in order. A caller that writes poses as it goes
-        holds provisional frames until released.
+        keeps that pose when it cannot be, and is released here. So are off-chain frames whose translation
+        the map could not measure (posed on the next pair's map) and the frames of a height-correction
+        segment (rescaled). Frames that come after a held one are held too, so the released frames are in
+        order. A caller that writes poses as it goes holds provisional frames until released.
         """
         if final:
             self._release_pending(revise=False)

@@ -117,7 +117,7 @@ class OracleKLT(KLTFrontend):
         keep = clean
         self._pts, self._ids, self._ref, self._scores = (self._pts[keep], self._ids[keep], self._ref[keep],
                                                          self._scores[keep])
-        if getattr(self, "_tpl", None) is not None:
+        if self._tpl is not None:
             self._tpl = self._tpl.take(keep)
         self._cur_und = self.undistort(self._pts)
         has_ref = np.isfinite(self._ref[:, 0])
