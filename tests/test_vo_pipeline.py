@@ -462,3 +462,20 @@ def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_p
     b = read_tum(tmp_path / "short" / "trajectory_tum.txt")
     np.testing.assert_allclose(b.timestamps, turn_in_place.timestamps, atol=1e-6)
     np.testing.assert_allclose(b.poses, a.poses, atol=1e-9)
+
+
+def test_warm_up_runs_every_compiled_path_of_the_loop(monkeypatch):
+    """No frame of a timed run compiles a numba kernel: the warm-up also reaches the pure-rotation fit and,
+    with aligned tracks, the alignment kernels (the rotation fit once cost a fresh install's 8th frame 7 s)."""
+    import ransac.two_view as tv
+    import vo.patch_align as pa
+    from vo.pipeline import VOConfig, warm_up
+
+    called = []
+    fit, align = tv._fit_rotation, pa.PatchAligner.align
+    monkeypatch.setattr(tv, "_fit_rotation", lambda *a, **k: called.append("rotation") or fit(*a, **k))
+    monkeypatch.setattr(pa.PatchAligner, "align", lambda *a, **k: called.append("align") or align(*a, **k))
+    warm_up(VOConfig())
+    assert called == ["rotation"]
+    warm_up(VOConfig(frontend_options={"align": True}))
+    assert called == ["rotation", "rotation", "align"]

@@ -250,19 +250,35 @@ def estimate_opencv_baseline(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, cf
 
 
 def warm_up(cfg: VOConfig) -> float:
-    """Run the estimator once on a small synthetic problem (compiles/loads the numba kernels); seconds taken."""
+    """Run the numba paths once on small synthetic problems (compiles or loads the kernels); seconds taken.
+
+    The estimator on a moving and on a purely rotating camera (the rotation fit is a kernel of its own),
+    and the track alignment when the front end uses it, so that no frame of the timed loop compiles.
+    """
     t0 = time.perf_counter()
-    if cfg.estimator != "ours":
-        return 0.0
     rng = np.random.default_rng(0)
-    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
-    X = np.c_[rng.uniform(-3, 3, 80), rng.uniform(-2, 2, 80), rng.uniform(4, 12, 80)]
-    x1 = X @ K.T
-    x2 = (X + np.array([0.3, 0.0, 0.1])) @ K.T
-    try:
-        estimate_ours(x1[:, :2] / x1[:, 2:], x2[:, :2] / x2[:, 2:], K, np.zeros(80), cfg, rng)
-    except Exception as exc:  # the real run will report problems frame by frame
-        log.warning("estimator warm-up failed: %s", exc)
+    if cfg.estimator == "ours":
+        K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+        X = np.c_[rng.uniform(-3, 3, 80), rng.uniform(-2, 2, 80), rng.uniform(4, 12, 80)]
+        c, s_ = np.cos(0.05), np.sin(0.05)
+        R = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
+        x1 = X @ K.T
+        # exact pure rotation is degenerate for E (no model at all): a slight translation and pixel noise make
+        # it a pure-rotation *detection*, which runs the rotation fit
+        for X2, noise in ((X + np.array([0.3, 0.0, 0.1]), 0.0), (X @ R.T + np.array([0.01, 0.0, 0.0]), 0.3)):
+            x2 = X2 @ K.T
+            x2 = x2[:, :2] / x2[:, 2:] + rng.normal(0.0, noise, (80, 2))
+            try:
+                estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, rng)
+            except Exception as exc:  # the real run will report problems frame by frame
+                log.warning("estimator warm-up failed: %s", exc)
+    if cfg.frontend == "klt" and cfg.frontend_options.get("align"):
+        from vo.patch_align import PatchAligner
+
+        img = rng.uniform(0, 255, (64, 64)).astype(np.float32)
+        pa = PatchAligner()
+        pts = np.array([[20.0, 20.0], [40.0, 30.0]])
+        pa.align(img, pa.extract(img, pts), pts + 0.3)
     return time.perf_counter() - t0
 
 
