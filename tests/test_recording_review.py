@@ -52,7 +52,7 @@ def fake_run(out: Path, frames: int = 15, *, gt: bool = True, seed: int = 0, flu
                 keypoints=kp, inlier_mask=inl, points_world=rng.normal(size=(40, 3)) + [0, 0, 8],
                 stats={"num_inliers": int(inl.sum()), "inlier_ratio": float(inl.mean()),
                        "ransac_iterations": 20 + i, "error": 0.01 * i, "custom_thing": float(i % 3)},
-                status="ok" if i != 7 else "degraded: too few inliers, kept the previous motion")
+                status="first" if i == 0 else "ok" if i != 7 else "degraded: too few inliers, kept the previous motion")
             writer.append(0.1 * i, T)
     if close:
         logger.close()

@@ -163,3 +163,87 @@ def test_progress_without_a_tty_prints_plain_lines_about_every_ten_percent():
     lines = out.splitlines()
     assert 9 <= len(lines) <= 11
     assert lines[-1].startswith("37/37 frames (100%)")
+
+
+def test_a_failed_frame_mid_run_is_reported_on_the_console(small, tmp_path, capsys):
+    import shutil
+
+    seq = tmp_path / "seq"
+    shutil.copytree(small, seq)
+    (seq / "image_0" / "000030.png").write_bytes(b"not a png at all")
+    assert main(["run", str(seq), "--out", str(tmp_path / "o"), "--no-rerun", "--start", "25",
+                 "--max-frames", "10"]) == 0
+    err = capsys.readouterr().err
+    assert "frame 30: failed: " in err and "cannot read image" in err
+    assert "Traceback" not in err
+
+
+def test_a_full_disk_mid_run_is_exit_2_and_keeps_the_frames_written(small, tmp_path, capsys, monkeypatch):
+    import errno
+
+    import vo.trajectory
+
+    append = vo.trajectory.TrajectoryWriter.append
+
+    def filling(self, timestamp, T):  # the disk fills after five poses
+        if self.count >= 5:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        append(self, timestamp, T)
+
+    monkeypatch.setattr(vo.trajectory.TrajectoryWriter, "append", filling)
+    out = tmp_path / "o"
+    line = _bad(capsys, ["run", str(small), "--out", str(out), "-q", "--no-rerun", "--start", "25",
+                         "--max-frames", "10"])
+    assert "No space left on device" in line and "after 5 frames" in line
+    assert np.loadtxt(out / "trajectory_kitti.txt").shape == (5, 12)
+    assert "No space left on device" in (out / "metrics.json").read_text()
+
+
+def test_a_recording_on_a_nearly_full_disk_stops_the_run_cleanly(small, tmp_path, capsys, monkeypatch):
+    import vo.commands.run
+
+    monkeypatch.setattr(vo.commands.run, "MIN_FREE_MIB", 2 ** 40)  # any disk is now nearly full
+    line = _bad(capsys, ["run", str(small), "--out", str(tmp_path / "o"), "-q", "--start", "25", "--max-frames", "10"])
+    assert "less than" in line and "MiB free" in line and "after 0 frames" in line
+
+
+def test_a_hanging_recording_writer_becomes_an_error_instead_of_a_hang(tmp_path, monkeypatch):
+    import atexit
+    import threading
+
+    import rerun as rr
+
+    from vo import viz
+
+    K = np.array([[50.0, 0, 32], [0, 50, 24], [0, 0, 1]])
+    log = viz.RecordingLogger(tmp_path / "r.rrd", K=K, image_size=(64, 48), sequence_name="stuck")
+    release = threading.Event()
+    monkeypatch.setattr(log.rec, "flush", lambda timeout_sec=None: release.wait(30))  # a full disk's writer
+    log.flush_timeout_s = 0.2
+    try:
+        with pytest.raises(OSError, match="no progress"):
+            log.flush()
+        assert viz.writer_stuck()
+        with pytest.raises(OSError, match="earlier"):
+            log.flush()
+        log.close()  # returns: does not wait for the stuck writer again
+    finally:
+        release.set()
+        viz._STUCK.clear()
+        atexit.register(rr.rerun_shutdown)  # the logger took rerun's exit hook away
+        monkeypatch.undo()
+        log.rec.disconnect()
+
+
+def test_intrinsics_flag_calibrates_a_folder_without_calibration(tmp_path, capsys):
+    seq = _kitti_like(tmp_path / "seq", n=4, calib=False)
+    line = _bad(capsys, ["run", str(seq), "--out", str(tmp_path / "o"), "-q"])
+    assert "calibration missing" in line and "--intrinsics" in line
+    assert main(["run", str(seq), "--out", str(tmp_path / "o"), "-q", "--no-rerun", "--intrinsics", "50,50,32,24"]) == 0
+    assert np.loadtxt(tmp_path / "o" / "trajectory_kitti.txt").shape == (4, 12)
+
+
+def test_a_malformed_intrinsics_flag_is_exit_2(tmp_path, capsys):
+    seq = _kitti_like(tmp_path / "seq", n=4, calib=False)
+    line = _bad(capsys, ["run", str(seq), "--out", str(tmp_path / "o"), "-q", "--intrinsics", "50,fifty,32,24"])
+    assert "intrinsics" in line

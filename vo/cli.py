@@ -42,10 +42,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args._module.main(args) or 0)
+        rc = int(args._module.main(args) or 0)
     except VOError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        rc = 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        rc = 130
+    _exit_if_writer_stuck(rc)
+    return rc
+
+
+def _exit_if_writer_stuck(rc: int) -> None:
+    """End the process now when a Rerun file writer hung (full disk): a normal exit would wait for it forever."""
+    viz = sys.modules.get("vo.viz")
+    if viz is not None and viz.writer_stuck():
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)

@@ -329,9 +329,16 @@ class TrajectoryWriter:
         self.count += 1
 
     def close(self) -> None:
+        """Close both files; the first OSError (e.g. a full disk on the last flush) is raised after both."""
+        err = None
         for f in (self._tum, self._kitti):
             if f is not None and not f.closed:
-                f.close()
+                try:
+                    f.close()
+                except OSError as exc:
+                    err = err or exc
+        if err is not None:
+            raise err
 
     def __enter__(self):
         return self

@@ -35,12 +35,23 @@ from __future__ import annotations
 
 import atexit
 import math
+import threading
 import weakref
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RecordingLogger", "TRAJECTORY_BLOCK", "ENTITY", "STAT_PANELS", "OTHER_PANEL", "classify_stat"]
+_STUCK: list = []  # recording streams whose file writer hangs (full disk); never finalised
+
+
+def writer_stuck() -> bool:
+    """True when a recording's file writer hung (full disk): the process must then end with ``os._exit``,
+    as the SDK's exit hook and the stream's finaliser would wait for that writer forever."""
+    return bool(_STUCK)
+
+
+__all__ = ["RecordingLogger", "TRAJECTORY_BLOCK", "ENTITY", "STAT_PANELS", "OTHER_PANEL", "classify_stat",
+           "writer_stuck"]
 
 #: poses per trajectory block entity (see the module docstring)
 TRAJECTORY_BLOCK = 64
@@ -160,6 +171,8 @@ class RecordingLogger:
             raise ValueError(f"flush_every: expected a positive integer, got {flush_every!r}")
         self.jpeg_quality = int(jpeg_quality)
         self.flush_every = int(flush_every)
+        self.flush_timeout_s = 30.0  # longest wait for the file writer (a full disk would block forever)
+        self._broken = None  # why the recording can no longer be written (str), or None
         self.sequence_name = str(sequence_name)
         self._gt = None
         if gt_poses is not None:
@@ -438,7 +451,7 @@ class RecordingLogger:
             if ent not in self._kinds:
                 self._kinds[ent] = "scalar"
             self._buf(ent).append((i, ts, v))
-        level = "INFO" if status == "ok" else "WARN"
+        level = "INFO" if status.split(":")[0] in ("ok", "first") else "WARN"  # the first frame is not degraded
         self._buf(ENTITY["status"]).append((i, ts, f"frame {i}: {status}", level))
 
         self.frames_logged += 1
@@ -465,9 +478,38 @@ class RecordingLogger:
                               columns=rr.Scalars.columns(scalars=v))
 
     def flush(self) -> None:
-        """Send the buffered frames and push everything to the file."""
+        """Send the buffered frames and push everything to the file (OSError when that fails)."""
         self._emit()
-        self.rec.flush()
+        self._flush_file()
+
+    def _flush_file(self) -> None:
+        """Wait for the SDK's file writer, at most ``flush_timeout_s``; its failures become OSError.
+
+        On a full disk the SDK's flush can block forever (seen with rerun-sdk 0.46, its own timeout
+        notwithstanding), so it runs in a daemon thread that is given up on after the limit; the recording is
+        then marked broken and not flushed again.
+        """
+        if self._broken is not None:
+            raise OSError(f"{self.path}: writing the recording failed earlier ({self._broken})")
+        err = []
+
+        def flush():
+            try:
+                self.rec.flush(timeout_sec=self.flush_timeout_s)
+            except Exception as exc:  # rerun raises RuntimeError (writer thread gone) or on its timeout
+                err.append(exc)
+
+        th = threading.Thread(target=flush, name="rerun-flush", daemon=True)
+        th.start()
+        th.join(self.flush_timeout_s)
+        if th.is_alive():
+            err.append(f"no progress for {self.flush_timeout_s:g} s; disk full?")
+        if err:
+            self._broken = str(err[0])
+            if th.is_alive():  # rerun's exit hook and the stream's finaliser would wait for the stuck writer
+                self._rr.unregister_shutdown()
+                _STUCK.append(self.rec)  # kept alive: see writer_stuck()
+            raise OSError(f"{self.path}: writing the recording failed ({err[0]})")
 
     def close(self) -> None:
         """Flush, write the footer and close the file (idempotent)."""
@@ -480,8 +522,13 @@ class RecordingLogger:
         finally:
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
-            self.rec.flush()
-            self.rec.disconnect()
+            if self._broken is not None:
+                return  # disconnecting would block on the stuck writer as well
+            try:
+                self._flush_file()
+            finally:
+                if self._broken is None:
+                    self.rec.disconnect()
 
     def __del__(self):
         # a logger dropped without close() still sends what it buffered (best effort)

@@ -54,6 +54,10 @@ def add_arguments(parser):
                              "before; across a break of every track, the camera's height above the ground "
                              "plane), gt (ground-truth step lengths), depth (metric, from depth images), "
                              "none (unit steps)")
+    parser.add_argument("--intrinsics", default=None, metavar="CALIB",
+                        help="camera intrinsics instead of the sequence's: 'fx,fy,cx,cy[,k1,k2,p1,p2[,k3]]' (pixels) "
+                             "or a calibration file (calib.txt, intrinsics.txt, camera.yaml); for folders without "
+                             "one")
     parser.add_argument("--max-frames", type=int, default=None, metavar="N",
                         help="process at most N frames (default: all)")
     parser.add_argument("--start", type=int, default=0, metavar="N", help="first frame index (default: 0)")
@@ -73,7 +77,7 @@ def main(args) -> int:
         raise VOError(f"--start must be >= 0, got {args.start}")
     if args.align_tracks and args.frontend != "klt":
         raise VOError("--align-tracks needs --frontend klt")
-    seq = _open(args.sequence)
+    seq = _open(args.sequence, args.intrinsics)
     out = prepare_output(args.out, seq.name)
     cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed)
     if args.align_tracks:
@@ -85,7 +89,7 @@ def main(args) -> int:
     return 130 if summary.interrupted else 0
 
 
-def _open(path):
+def _open(path, intrinsics=None):
     from pathlib import Path
 
     import vo.io
@@ -100,12 +104,13 @@ def _open(path):
         raise VOError(f"{p}: no such folder")
     if not p.is_dir():
         raise VOError(f"{p}: not a folder (give the sequence folder)")
-    return vo.io.open_sequence(p)
+    return vo.io.open_sequence(p, intrinsics=intrinsics)
 
 
 # ------------------------------------------------------------------------------------------- the run
 import json  # noqa: E402
 import math  # noqa: E402
+import os  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field, replace  # noqa: E402
@@ -217,6 +222,21 @@ class _Progress:
         self.stream.write(f"\r[{bar}] {done}/{self.total} {fps:5.1f} fps  failed {failed}  ")
         self.stream.flush()
 
+    max_notes = 20  # failed frames reported on the console (all of them are in metrics.json)
+
+    def note(self, message: str) -> None:
+        """A line above the bar (e.g. a failed frame); after ``max_notes`` of them, one line saying so."""
+        if not self.enabled:
+            return
+        self._notes = getattr(self, "_notes", 0) + 1
+        if self._notes > self.max_notes + 1:
+            return
+        if self._notes == self.max_notes + 1:
+            message = "further failed frames are listed in metrics.json (failures)"
+        self.stream.write(("\r\033[K" if self.tty else "") + message + "\n")
+        self.stream.flush()
+        self._last = 0.0  # redraw the bar at the next update
+
     def close(self) -> None:
         if self.enabled and self.tty:
             self.stream.write("\n")
@@ -313,7 +333,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     from concurrent.futures import ThreadPoolExecutor
 
     from vo.errors import VOError
-    from vo.pipeline import VisualOdometry, warm_up
+    from vo.pipeline import VisualOdometry
     from vo.trajectory import TrajectoryWriter
 
     seq = slice_sequence(seq, start, max_frames)
@@ -356,13 +376,14 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     timestamps = np.asarray(seq.timestamps, dtype=np.float64)
     load = _loader(seq, cfg.scale == "depth")
     interrupted = False
+    write_error = None  # OSError that stopped the run (outputs not writable any more)
     n_failed = 0
     import cv2
 
     cv_threads_before = cv2.getNumThreads()
     if cfg.cv_threads is not None:
         cv2.setNumThreads(int(cfg.cv_threads))
-    startup_s = warm_up(cfg)  # numba kernels compile (or load from cache) outside the timed loop
+    startup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
     bar = _Progress(n, progress)
     t_start = time.perf_counter()
     held = {}  # frame index -> (image, i) of provisional frames (see VisualOdometry.take_released)
@@ -371,6 +392,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         """Write one final frame: trajectory files, per-frame metrics and the recording."""
         nonlocal n_failed
         T = r.T_world_cam
+        if rec is not None:
+            _check_free_space(out)  # the recording's writer would block on a full disk, not fail
         writer.append(timestamps[i], T)
         poses.append(T)
         per["status"].append(r.status)
@@ -387,6 +410,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         if r.status == "failed":
             n_failed += 1
             failures.append({"frame": start + i, "message": r.message})
+            bar.note(f"frame {start + i}: failed: {r.message}")
         elif r.status in ("low_parallax", "pure_rotation"):
             failures.append({"frame": start + i, "message": r.message, "degraded": r.status})
         if rec is not None:
@@ -424,17 +448,25 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             bar.update(i + 1, n_failed)
     except KeyboardInterrupt:
         interrupted = True
+    except OSError as exc:  # an output could not be written (disk full, device gone): stop, keep the rest
+        write_error = exc
     finally:
         try:  # frames still held (the first pair never came, or an interrupt) keep their poses
-            for rr in vo.take_released(final=True):
-                emit(rr, *held.pop(rr.index))
+            if write_error is None:
+                for rr in vo.take_released(final=True):
+                    emit(rr, *held.pop(rr.index))
+        except OSError as exc:
+            write_error = exc
         except Exception as exc:  # never lose what was written because of this
             print(f"warning: could not write held frames: {exc}", file=sys.stderr)
         pool.shutdown(wait=True, cancel_futures=True)
         elapsed = time.perf_counter() - t_start
         cv2.setNumThreads(cv_threads_before)
         bar.close()
-        writer.close()
+        try:
+            writer.close()
+        except OSError as exc:
+            write_error = write_error or exc
     done = len(poses)
     metrics = _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted)
     metrics["startup_s"] = startup_s
@@ -445,18 +477,67 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         metrics["evaluation_note"] = f"only {done} frames: too few to evaluate"
     else:
         metrics["evaluation_note"] = "no ground truth in this sequence"
+    if write_error is not None:
+        metrics["write_error"] = _why(write_error)
     if rec is not None:
         try:
-            if ev is not None:
-                ok = np.flatnonzero(np.isfinite(gt[:done].reshape(done, -1)).all(axis=1))
-                rec.log_series("ate_m", start + ok, ev.metrics["ate_errors"], timestamps[:done][ok])
-        finally:
-            rec.close()
-    with open(paths["metrics"], "w") as f:
-        json.dump(metrics, f, indent=1)
-    if write_plot and done >= 1:
-        _plot(seq, cfg, ev, np.array(poses), timestamps[:done], paths["plot"])
+            try:
+                if ev is not None and write_error is None:
+                    ok = np.flatnonzero(np.isfinite(gt[:done].reshape(done, -1)).all(axis=1))
+                    rec.log_series("ate_m", start + ok, ev.metrics["ate_errors"], timestamps[:done][ok])
+            finally:
+                rec.close()
+        except OSError as exc:
+            write_error = write_error or exc
+    try:
+        with open(paths["metrics"], "w") as f:
+            json.dump(metrics, f, indent=1)
+        if write_plot and done >= 1 and write_error is None:
+            _plot(seq, cfg, ev, np.array(poses), timestamps[:done], paths["plot"])
+    except OSError as exc:
+        write_error = write_error or exc
+    if write_error is not None:
+        raise VOError(f"{out}: writing the outputs failed after {done} frames ({_why(write_error)}); "
+                      "what was written before is kept")
     return RunSummary(seq.name, out, metrics, paths, interrupted)
+
+
+MIN_FREE_MIB = 16  # a run with a recording stops cleanly when its output disk has less free space
+
+
+def _check_free_space(out: Path) -> None:
+    """OSError(ENOSPC) when ``out``'s file system has less than MIN_FREE_MIB free."""
+    import errno
+    import shutil
+
+    try:
+        free = shutil.disk_usage(out).free
+    except OSError:
+        return  # cannot tell: the writes themselves will report
+    if free < MIN_FREE_MIB * 2 ** 20:
+        raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)}: less than {MIN_FREE_MIB} MiB free", str(out))
+
+
+def _why(exc: OSError) -> str:
+    """The reason of an OSError in a few words."""
+    return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
+
+
+def _warm_up(cfg, progress: bool) -> float:
+    """:func:`vo.pipeline.warm_up`, saying so on the console when it takes long (numba compiling)."""
+    import threading
+
+    from vo.pipeline import warm_up
+
+    notice = threading.Timer(2.0, lambda: print("compiling the numba kernels (first run only, about 1-2 "
+                                                 "minutes) ...", file=sys.stderr, flush=True))
+    notice.daemon = True
+    if progress:
+        notice.start()
+    try:
+        return warm_up(cfg)
+    finally:
+        notice.cancel()
 
 
 def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted) -> dict:

@@ -86,7 +86,7 @@ def open_euroc(root: Path, intrinsics=None, camera: str = "cam0") -> Sequence:
         if "resolution" in info:
             meta["resolution"] = info["resolution"]
     elif intrinsics is None:
-        raise DatasetError(f"{sensor}: calibration missing (EuRoC sensor.yaml with intrinsics and T_BS)")
+        raise DatasetError(f"{sensor}: calibration missing (EuRoC sensor.yaml with intrinsics and T_BS), or pass --intrinsics")
     if intrinsics is not None:
         K, dist = parse_intrinsics(intrinsics)
         meta["intrinsics_source"] = "override"

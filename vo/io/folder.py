@@ -98,7 +98,7 @@ def find_calibration(root: Path, intrinsics, meta: dict) -> tuple[np.ndarray, np
             return K, dist
     raise DatasetError(f"{root}: calibration missing: expected calib.txt (P0: ... or a 3x3 K), "
                        f"intrinsics.txt (fx fy cx cy [k1 k2 p1 p2 [k3]]) or camera.yaml in the folder, "
-                       f"or pass intrinsics")
+                       f"or pass --intrinsics")
 
 
 def open_folder(root: Path, intrinsics=None) -> Sequence:

@@ -117,7 +117,8 @@ def open_kitti(root: Path, intrinsics=None) -> Sequence:
     else:
         calib = root / "calib.txt"
         if not calib.is_file():
-            raise DatasetError(f"{calib}: calibration missing (KITTI calib.txt with 'P{camera}: ...' lines)")
+            raise DatasetError(f"{calib}: calibration missing (KITTI calib.txt with 'P{camera}: ...' lines), "
+                               "or pass --intrinsics")
         K, P = read_kitti_calib(calib, camera)
         dist = None
         meta["intrinsics_source"] = "calib.txt"

@@ -39,7 +39,7 @@ def tum_calibration(root: Path, intrinsics, meta: dict):
         meta["intrinsics_source"] = f"TUM published calibration ({which}, from the folder name)"
         return K, dist
     raise DatasetError(f"{root}: calibration missing: no intrinsics.txt or camera.yaml, and the folder name "
-                       f"does not say freiburg1/2/3 (fr1/fr2/fr3); pass intrinsics")
+                       f"does not say freiburg1/2/3 (fr1/fr2/fr3); pass --intrinsics")
 
 
 def open_tum(root: Path, intrinsics=None) -> Sequence:
