@@ -119,7 +119,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="render and RANSAC seed (default: 0)")
     ap.add_argument("--frontend", default="klt", choices=("klt", "orb"))
     ap.add_argument("--scales", default="gt,triangulation,depth", help="our scale modes to run")
-    ap.add_argument("--repeat", type=int, default=1, help="runs per configuration; fps is the best (default 1)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="runs per configuration, interleaved across configurations; fps is the best (default 1)")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     ap.add_argument("--config", default=None, metavar="JSON",
                     help='VOConfig fields for every run, e.g. \'{"prosac": false}\' or '
@@ -170,9 +171,22 @@ def main(argv=None) -> int:
             runs.append(("ours", sc))
             if args.ab is not None:
                 runs.append(("ours+ab", sc))
+        # repeats are interleaved (all configurations once, then again, ...): the host's speed drifts, and
+        # back-to-back blocks per configuration would hand that drift to one side of the comparison
+        got = {}
+        for rep in range(max(args.repeat, 1)):
+            for est, sc in runs:
+                over = {**base, **ab} if est == "ours+ab" else base
+                r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, 1, over)
+                if (est, sc) not in got:
+                    got[(est, sc)] = r
+                else:  # metrics of the first run (runs are deterministic); best fps, least CPU
+                    g = got[(est, sc)]
+                    g["fps_runs"] += r["fps_runs"]
+                    g["fps"] = max(g["fps_runs"])
+                    g["cpu_ms"] = min(g["cpu_ms"], r["cpu_ms"])
         for est, sc in runs:
-            over = {**base, **ab} if est == "ours+ab" else base
-            r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, args.repeat, over)
+            r = got[(est, sc)]
             r["estimator"] = est
             r["sequence"] = name
             r["size"] = f"{seq.image_size[0]}x{seq.image_size[1]}"
