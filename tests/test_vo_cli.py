@@ -247,3 +247,17 @@ def test_a_malformed_intrinsics_flag_is_exit_2(tmp_path, capsys):
     seq = _kitti_like(tmp_path / "seq", n=4, calib=False)
     line = _bad(capsys, ["run", str(seq), "--out", str(tmp_path / "o"), "-q", "--intrinsics", "50,fifty,32,24"])
     assert "intrinsics" in line
+
+
+def test_failed_frame_notes_stop_after_twenty_with_one_line_saying_so():
+    import io
+
+    from vo.commands.run import _Progress
+
+    buf = io.StringIO()
+    bar = _Progress(100, True, buf)
+    for i in range(30):
+        bar.note(f"frame {i}: failed: too few inliers")
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 21 and lines[19] == "frame 19: failed: too few inliers"
+    assert "metrics.json" in lines[20]

@@ -197,6 +197,7 @@ class _Progress:
         self.t0 = time.perf_counter()
         self._last = 0.0
         self._next_decile = 1  # non-TTY: next 10% step to report
+        self._notes = 0  # lines written by note()
 
     def update(self, done: int, failed: int, force: bool = False) -> None:
         if not self.enabled:
@@ -228,7 +229,7 @@ class _Progress:
         """A line above the bar (e.g. a failed frame); after ``max_notes`` of them, one line saying so."""
         if not self.enabled:
             return
-        self._notes = getattr(self, "_notes", 0) + 1
+        self._notes += 1
         if self._notes > self.max_notes + 1:
             return
         if self._notes == self.max_notes + 1:
