@@ -56,45 +56,43 @@ def synthetic_sequence(preset: str, frames: int | None, seed: int) -> Path:
     return target
 
 
-def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, repeat: int, overrides=None) -> dict:
-    """Run the loop ``repeat`` times (fps: the best run; metrics: the first, runs are deterministic).
+def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, overrides=None) -> dict:
+    """Run the loop once; the row's metrics, fps and process CPU ms per frame (repeats: :func:`merge_repeat`).
 
     ``overrides``: VOConfig fields to set (dict fields such as engine_options are updated, not replaced)."""
     from vo.commands.run import run_sequence
     from vo.pipeline import VOConfig
 
-    best = None
-    cpu = []
-    for _ in range(repeat):
-        cfg = VOConfig(frontend=frontend, scale=scale, estimator=estimator, seed=seed)
-        for k, v in (overrides or {}).items():
-            if isinstance(getattr(cfg, k), dict):
-                getattr(cfg, k).update(v)
-            else:
-                setattr(cfg, k, v)
-        c0 = time.process_time()
-        with tempfile.TemporaryDirectory(prefix="bench_vo_") as tmp:
-            s = run_sequence(seq, cfg, Path(tmp), rerun=False, progress=False, write_plot=False)
-        m = s.metrics
-        cpu.append(1e3 * (time.process_time() - c0) / max(m["frames"], 1))
-        if best is None:
-            best = m
-            best["fps_runs"] = [m["fps"]]
+    cfg = VOConfig(frontend=frontend, scale=scale, estimator=estimator, seed=seed)
+    for k, v in (overrides or {}).items():
+        if isinstance(getattr(cfg, k), dict):
+            getattr(cfg, k).update(v)
         else:
-            best["fps_runs"].append(m["fps"])
-    best["fps"] = max(best["fps_runs"])
-    ev = best.get("evaluation") or {}
+            setattr(cfg, k, v)
+    c0 = time.process_time()
+    with tempfile.TemporaryDirectory(prefix="bench_vo_") as tmp:
+        s = run_sequence(seq, cfg, Path(tmp), rerun=False, progress=False, write_plot=False)
+    m = s.metrics
+    ev = m.get("evaluation") or {}
     rpe = ev.get("rpe", {})
     kit = ev.get("kitti", {})
     return {
-        "estimator": estimator, "scale": scale, "frames": best["frames"],
+        "estimator": estimator, "scale": scale, "frames": m["frames"],
         "ate": ev.get("ate", {}).get("rmse"), "rpe_t": rpe.get("trans", {}).get("rmse"),
         "rpe_r": rpe.get("rot", {}).get("rmse"), "t_err": kit.get("t_err_pct"),
-        "r_err": kit.get("r_err_deg_per_100m"), "fps": best["fps"], "fps_runs": best["fps_runs"],
-        "cpu_ms": min(cpu),
-        "failed": best["counts"]["failed"], "low_parallax": best["counts"]["low_parallax"],
-        "pure_rotation": best["counts"]["pure_rotation"], "path_m": ev.get("gt_path_length"),
+        "r_err": kit.get("r_err_deg_per_100m"), "fps": m["fps"], "fps_runs": [m["fps"]],
+        "cpu_ms": 1e3 * (time.process_time() - c0) / max(m["frames"], 1),
+        "failed": m["counts"]["failed"], "low_parallax": m["counts"]["low_parallax"],
+        "pure_rotation": m["counts"]["pure_rotation"], "path_m": ev.get("gt_path_length"),
     }
+
+
+def merge_repeat(row: dict, again: dict) -> None:
+    """Fold a repeat into ``row``: metrics stay the first run's (runs are deterministic), fps the best, CPU
+    the least."""
+    row["fps_runs"] += again["fps_runs"]
+    row["fps"] = max(row["fps_runs"])
+    row["cpu_ms"] = min(row["cpu_ms"], again["cpu_ms"])
 
 
 def warm_up(seq, frontend: str) -> None:
@@ -177,14 +175,11 @@ def main(argv=None) -> int:
         for rep in range(max(args.repeat, 1)):
             for est, sc in runs:
                 over = {**base, **ab} if est == "ours+ab" else base
-                r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, 1, over)
-                if (est, sc) not in got:
+                r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, over)
+                if (est, sc) in got:
+                    merge_repeat(got[(est, sc)], r)
+                else:
                     got[(est, sc)] = r
-                else:  # metrics of the first run (runs are deterministic); best fps, least CPU
-                    g = got[(est, sc)]
-                    g["fps_runs"] += r["fps_runs"]
-                    g["fps"] = max(g["fps_runs"])
-                    g["cpu_ms"] = min(g["cpu_ms"], r["cpu_ms"])
         for est, sc in runs:
             r = got[(est, sc)]
             r["estimator"] = est

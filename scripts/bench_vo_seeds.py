@@ -55,9 +55,9 @@ def main(argv=None) -> int:
     print(f"{'seed':>4} {'opencv gt':>10} {'ours gt':>9} {'ours/cv':>8} {'ours tri':>9} {'tri/gt':>7}")
     for s in seeds:
         seq = vo.io.open_sequence(synthetic_sequence(args.preset, args.frames, s))
-        cv = run_one(seq, "opencv", "gt", "klt", args.ransac_seed, 1, over)["ate"]
-        gt = run_one(seq, "ours", "gt", "klt", args.ransac_seed, 1, over)["ate"]
-        tri = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, 1, over)["ate"]
+        cv = run_one(seq, "opencv", "gt", "klt", args.ransac_seed, over)["ate"]
+        gt = run_one(seq, "ours", "gt", "klt", args.ransac_seed, over)["ate"]
+        tri = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, over)["ate"]
         rows.append({"seed": s, "opencv_gt": cv, "ours_gt": gt, "ours_tri": tri})
         print(f"{s:>4} {cv:>10.4f} {gt:>9.4f} {gt / cv:>8.2f} {tri:>9.4f} {tri / gt:>7.2f}", flush=True)
     mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("opencv_gt", "ours_gt", "ours_tri")}

@@ -522,12 +522,11 @@ class RecordingLogger:
         finally:
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
-            if self._broken is not None:
-                return  # disconnecting would block on the stuck writer as well
             try:
-                self._flush_file()
-            finally:
                 if self._broken is None:
+                    self._flush_file()
+            finally:
+                if self._broken is None:  # a stuck writer would block the disconnect as well
                     self.rec.disconnect()
 
     def __del__(self):
