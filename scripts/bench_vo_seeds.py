@@ -40,6 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=None, help="frames per sequence (default: the preset's)")
     ap.add_argument("--ransac-seed", type=int, default=0, help="seed of the loop's RANSAC (default 0)")
     ap.add_argument("--config", default=None, metavar="JSON", help="VOConfig fields for every run (both pipelines)")
+    ap.add_argument("--window", default=None, metavar="JSON",
+                    help="WindowOptions of the window-backend run, e.g. '{\"bundle.window\": 25}' (default: defaults)")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = ap.parse_args(argv)
     try:
@@ -51,20 +53,27 @@ def main(argv=None) -> int:
     import vo.io
 
     rows = []
-    print(f"{args.preset}, RANSAC seed {args.ransac_seed}, config {over or 'default'}")
-    print(f"{'seed':>4} {'opencv gt':>10} {'ours gt':>9} {'ours/cv':>8} {'ours tri':>9} {'tri/gt':>7}")
+    win = {**over, "backend": "window", "window": json.loads(args.window) if args.window else None}
+    print(f"{args.preset}, RANSAC seed {args.ransac_seed}, config {over or 'default'}, window {args.window or 'default'}")
+    print(f"{'seed':>4} {'opencv gt':>10} {'ours gt':>9} {'ours/cv':>8} {'tri none':>9} {'tri/gt':>7} "
+          f"{'tri window':>10} {'win/gt':>7}")
     for s in seeds:
         seq = vo.io.open_sequence(synthetic_sequence(args.preset, args.frames, s))
         cv = run_one(seq, "opencv", "gt", "klt", args.ransac_seed, over)["ate"]
         gt = run_one(seq, "ours", "gt", "klt", args.ransac_seed, over)["ate"]
-        tri = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, over)["ate"]
-        rows.append({"seed": s, "opencv_gt": cv, "ours_gt": gt, "ours_tri": tri})
-        print(f"{s:>4} {cv:>10.4f} {gt:>9.4f} {gt / cv:>8.2f} {tri:>9.4f} {tri / gt:>7.2f}", flush=True)
-    mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("opencv_gt", "ours_gt", "ours_tri")}
-    print(f"{'mean':>4} {mean['opencv_gt']:>10.4f} {mean['ours_gt']:>9.4f} {'':>8} {mean['ours_tri']:>9.4f}")
+        tri = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, {**over, "backend": "none"})["ate"]
+        tw = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, win)["ate"]
+        rows.append({"seed": s, "opencv_gt": cv, "ours_gt": gt, "ours_tri": tri, "ours_tri_window": tw})
+        print(f"{s:>4} {cv:>10.4f} {gt:>9.4f} {gt / cv:>8.2f} {tri:>9.4f} {tri / gt:>7.2f} {tw:>10.4f} {tw / gt:>7.2f}",
+              flush=True)
+    mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("opencv_gt", "ours_gt", "ours_tri", "ours_tri_window")}
+    print(f"{'mean':>4} {mean['opencv_gt']:>10.4f} {mean['ours_gt']:>9.4f} {'':>8} {mean['ours_tri']:>9.4f} {'':>7} "
+          f"{mean['ours_tri_window']:>10.4f}")
     ok_cv = sum(r["ours_gt"] <= 0.5 * r["opencv_gt"] for r in rows)
     ok_tri = sum(r["ours_tri"] <= 2.0 * r["ours_gt"] for r in rows)
-    print(f"goals met on {ok_cv}/{len(rows)} seeds (ours/OpenCV <= 0.5) and {ok_tri}/{len(rows)} (tri/gt <= 2)")
+    ok_win = sum(r["ours_tri_window"] <= 1.5 * r["ours_gt"] for r in rows)
+    print(f"goals met on {ok_cv}/{len(rows)} seeds (ours/OpenCV <= 0.5), {ok_tri}/{len(rows)} (tri none/gt <= 2), "
+          f"{ok_win}/{len(rows)} (tri window/gt <= 1.5)")
     if args.json:
         Path(args.json).write_text(json.dumps({"preset": args.preset, "config": over, "rows": rows}, indent=1))
     return 0

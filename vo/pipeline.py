@@ -40,6 +40,7 @@ log.addHandler(logging.NullHandler())
 
 ESTIMATORS = ("ours", "opencv")
 SOLVERS = ("5pt", "8pt")
+BACKENDS = ("window", "none")
 
 
 @dataclass
@@ -106,6 +107,10 @@ class VOConfig:
     # At least the first batch (16 samples, drawn anyway) competes: PROSAC's own stopping count once ended
     # a turn frame after 4 samples on a wrong model that the best-ranked matches all fitted (2.98 deg off)
     engine_options: dict = field(default_factory=lambda: {"local_optimization": False, "min_iterations": 16})
+    # "window": keyframe map + sliding-window bundle adjustment (vo.tracking.WindowedVO, its options in
+    # ``window``, a vo.tracking.WindowOptions or None for the defaults); "none": this module's frame-to-frame loop
+    backend: str = "none"
+    window: object = None
 
     def validate(self) -> None:
         if self.frontend not in ("klt", "orb"):
@@ -116,6 +121,8 @@ class VOConfig:
             raise ValueError(f"scale must be one of {SCALE_MODES}, got {self.scale!r}")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
 
 
 @dataclass
@@ -280,6 +287,17 @@ def warm_up(cfg: VOConfig) -> float:
         pts = np.array([[20.0, 20.0], [40.0, 30.0]])
         pa.align(img, pa.extract(img, pts), pts + 0.3)
     return time.perf_counter() - t0
+
+
+def make_vo(K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
+            frontend: Frontend | None = None):
+    """The loop ``config.backend`` names: :class:`vo.tracking.WindowedVO` or :class:`VisualOdometry`."""
+    cfg = config or VOConfig()
+    if cfg.backend == "window":
+        from vo.tracking import WindowedVO
+
+        return WindowedVO(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend)
+    return VisualOdometry(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend)
 
 
 class VisualOdometry:

@@ -334,7 +334,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     from concurrent.futures import ThreadPoolExecutor
 
     from vo.errors import VOError
-    from vo.pipeline import VisualOdometry
+    from vo.pipeline import make_vo
     from vo.trajectory import TrajectoryWriter
 
     seq = slice_sequence(seq, start, max_frames)
@@ -356,7 +356,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     T0 = None
     if has_gt and np.all(np.isfinite(gt[0])):
         T0 = gt[0]
-    vo = VisualOdometry(seq.K, seq.image_size, seq.dist, cfg, T_world_first=T0, frontend=frontend)
+    vo = make_vo(seq.K, seq.image_size, seq.dist, cfg, T_world_first=T0, frontend=frontend)
     writer = TrajectoryWriter(paths["trajectory_tum"], paths["trajectory_kitti"])
     rec = None
     if rerun:
@@ -440,11 +440,12 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             nxt = pool.submit(load, i + 1) if i + 1 < n else None
             g = gt[i] if has_gt else None
             r = vo.process(start + i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
+            held_now = r.provisional
+            if held_now:
+                held[r.index] = (img, i)
             for rr in vo.take_released():  # held frames whose poses are final now, oldest first
                 emit(rr, *held.pop(rr.index))
-            if r.provisional:
-                held[r.index] = (img, i)
-            else:
+            if not held_now:
                 emit(r, img, i)
             bar.update(i + 1, n_failed)
     except KeyboardInterrupt:

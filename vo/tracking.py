@@ -1,0 +1,511 @@
+"""Windowed monocular VO: E-RANSAC against the keyframe, pose on the map, keyframes, local bundle adjustment.
+
+Per frame: the front end matches the current keyframe to the image; our RANSAC
+(:func:`ransac.estimate_relative_pose`) gives the rotation, the translation direction and the inliers;
+the map points those inliers observe fix the translation's length (a 1-D resection along E's direction)
+and a pose-only refinement on them (Cauchy loss, pycolmap) gives ``T_world_cam``. A frame becomes a
+keyframe (:class:`KeyframePolicy`) when the flow or the share of tracked map points says so; then tracks
+long enough are triangulated from the oldest keyframe that saw them, and every ``BundleOptions.every``
+keyframes the window is bundle-adjusted (:mod:`vo.backend`). The first pair of a segment (the start, or
+after the tracks were lost) fixes the scale: unit baseline (triangulation), the depth images' (depth), or
+after a break the baseline that keeps the scene's median depth.
+
+Fixed lag: a frame's pose is stored relative to its keyframe (``T_kf_cur``) and becomes final when that
+keyframe can no longer move (it is among the window's ``fixed`` oldest, or left the window); frames come
+back from :meth:`WindowedVO.process` ``provisional`` and are handed out, in order, by
+:meth:`WindowedVO.take_released` (``final=True`` at the end or on an interrupt: the current estimates).
+Conventions as in :mod:`vo.pipeline`: X_cur = R X_kf + t, poses camera-to-world, undistorted pixels.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vo.backend import BundleOptions, LocalBundleAdjuster
+from vo.frontend import Frontend, Matches, make_frontend
+from vo.map import Map
+from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
+    estimate_ours, estimate_opencv_baseline
+from vo.scale import depth_scale
+
+log = logging.getLogger("vo.tracking")
+log.addHandler(logging.NullHandler())
+
+
+@dataclass
+class KeyframePolicy:
+    """When a tracked frame becomes a keyframe: its median flow from the keyframe is at least
+    ``min_flow_px`` and either reaches ``flow_px``, or the map points it tracks fall below
+    ``min_tracked_ratio`` of the keyframe's, or ``max_gap`` frames passed since the keyframe."""
+
+    min_flow_px: float = 2.0
+    flow_px: float = 10.0
+    min_tracked_ratio: float = 0.8
+    max_gap: int = 8
+
+
+@dataclass
+class WindowOptions:
+    """Settings of the windowed loop beyond :class:`VOConfig`: map pose, triangulation, fixed lag."""
+
+    bundle: BundleOptions = field(default_factory=BundleOptions)
+    keyframes: KeyframePolicy = field(default_factory=KeyframePolicy)
+    min_map_points: int = 20  # map points a frame must see to be posed on the map
+    pose_outlier_px: float = 3.0  # map observations above this error after the pose refinement are outliers
+    tri_min_parallax_deg: float = 0.5  # a new point needs this ray angle between its two views
+    init_flow_px: float = 10.0  # median flow the first pair of a segment needs (it fixes map and scale)
+    init_min_points: int = 50  # ... and points it triangulates within the parallax and error bounds
+    tri_max_error_px: float = 2.0  # ... and reprojects within this in both
+    max_pending_frames: int = 60  # frames held before the first pair of a segment (then posed on its map)
+
+    @staticmethod
+    def from_dict(d: dict | None) -> "WindowOptions":
+        """Options from ``{"bundle": {...}, "keyframes": {...}, field: value}`` (or ``"bundle.window"`` keys);
+        an unknown key is a ValueError naming it."""
+        o = WindowOptions()
+        for k, v in (d or {}).items():
+            head, _, tail = k.partition(".")
+            if tail or isinstance(v, dict):
+                sub = getattr(o, head, None)
+                if not isinstance(sub, (BundleOptions, KeyframePolicy)):
+                    raise ValueError(f"window option {k!r}: no such group")
+                for kk, vv in ({tail: v} if tail else v).items():
+                    if not hasattr(sub, kk):
+                        raise ValueError(f"window option {head}.{kk!r} does not exist")
+                    setattr(sub, kk, type(getattr(sub, kk))(vv))
+            elif hasattr(o, k):
+                setattr(o, k, type(getattr(o, k))(v))
+            else:
+                raise ValueError(f"window option {k!r} does not exist")
+        return o
+
+
+def _resect_scale(X_kf, R, t, xn) -> float | None:
+    """Median over points of the s with X_cur = R X_kf + s t on the normalised rays ``xn`` (1-D resection)."""
+    a = X_kf @ R.T
+    u, v = xn[:, 0], xn[:, 1]
+    c = np.stack([a[:, 0] - u * a[:, 2], a[:, 1] - v * a[:, 2]], 1)
+    e = np.stack([t[0] - u * t[2], t[1] - v * t[2]], 1)
+    ee = np.einsum("ij,ij->i", e, e)
+    ok = (ee > 1e-10) & (a[:, 2] > 0)
+    if ok.sum() < 5:
+        return None
+    s = -np.einsum("ij,ij->i", c[ok], e[ok]) / ee[ok]
+    s = float(np.median(s))
+    return s if np.isfinite(s) and s > 0 else None
+
+
+class WindowedVO:
+    """Keyframe-map VO with sliding-window BA; same interface as :class:`vo.pipeline.VisualOdometry`."""
+
+    def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
+                 frontend: Frontend | None = None, options: WindowOptions | None = None):
+        import pycolmap
+
+        self.cfg = config or VOConfig()
+        self.cfg.validate()
+        if self.cfg.scale not in ("triangulation", "depth"):
+            raise ValueError(f"the window backend needs scale 'triangulation' or 'depth', got {self.cfg.scale!r}")
+        w = options if options is not None else self.cfg.window
+        self.opt = w if isinstance(w, WindowOptions) else WindowOptions.from_dict(w)
+        self.K = np.asarray(K, dtype=np.float64)
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.frontend = frontend or make_frontend(self.cfg.frontend, self.K, self.image_size, dist,
+                                                  **self.cfg.frontend_options)
+        self.rng = np.random.default_rng(self.cfg.seed)
+        self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
+        self.map = Map()
+        self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
+        self._camera = pycolmap.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
+                                       params=[self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
+        self._pose_opts = pycolmap.AbsolutePoseRefinementOptions()
+        self._pose_opts.loss_function_scale = 1.0
+        self._pose_opts.max_num_iterations = 20
+        self._started = False
+        self._initialised = False  # the newest segment has its first pair (a map)
+        self._T_prev = None
+        self._velocity = np.eye(4)
+        self._kf_count = 0
+        self._kf_tracked = 0  # map points tracked when the keyframe was made
+        self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
+        self._last_baseline = 1.0
+        self._kf_depth = None
+        self._records: deque = deque()  # [FrameResult, keyframe id, T_kf_cur, matches or None] in order
+        self.ba_times: list[float] = []
+
+    # -- fixed lag -----------------------------------------------------------------------------------
+    def _movable_from(self) -> int:
+        """Smallest keyframe id the backend may still move (ids below are final): the window's oldest
+        ``fixed`` keyframes are the gauge of every later solve, and older segments are never solved again."""
+        win = self.map.window(self.opt.bundle.window)
+        f = int(self.opt.bundle.fixed)
+        if not win:
+            return 0
+        return win[f].id if len(win) > f else win[-1].id + 1
+
+    def take_released(self, final: bool = False) -> list[FrameResult]:
+        """Frames whose poses are final, oldest first; ``final``: all frames still held, as they are now."""
+        limit = float("inf") if final else self._movable_from()
+        if not self._initialised and self.map.window(1):  # the segment's first keyframe waits for its pair
+            limit = min(limit, self.map.window(1)[0].id if len(self.map.window(self.opt.bundle.window)) == 1
+                        else limit)
+        out = []
+        while self._records and self._records[0][1] < limit:
+            res, kf_id, T_kf_cur, _ = self._records.popleft()
+            kf = self.map.keyframe(kf_id)
+            if kf is not None:
+                res.T_world_cam = _orthonormalise(kf.T_world_cam @ T_kf_cur)
+            res.provisional = False
+            out.append(res)
+        win = self.map.window(self.opt.bundle.window)
+        if not final and win:  # what neither the window nor a held frame needs
+            self.map.drop_before(min([win[0].id] + ([self._records[0][1]] if self._records else [])))
+        return out
+
+    def _record(self, res: FrameResult, m: Matches | None = None) -> None:
+        kf = self.map.last
+        res.provisional = True
+        self._records.append([res, kf.id, _inv(kf.T_world_cam) @ res.T_world_cam,
+                              None if m is None else _copy_matches(m)])
+
+    # -- the step ------------------------------------------------------------------------------------
+    def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
+                error: str | None = None) -> FrameResult:
+        t0 = time.perf_counter()
+        res = FrameResult(index=index, timestamp=float(timestamp), T_world_cam=np.eye(4), status="ok")
+        if image is None:
+            if not self._started:
+                res.status, res.message = "failed", error or "unreadable image"
+                res.T_world_cam = self.T_first.copy()
+                res.time_s = time.perf_counter() - t0
+                return res
+            return self._finish(self._degrade(res, error or "unreadable image", restart=False), t0)
+        try:
+            m = self.frontend.track(image)
+        except Exception as exc:
+            if not self._started:
+                res.status, res.message, res.T_world_cam = "failed", f"front end failed: {exc}", self.T_first.copy()
+                res.time_s = time.perf_counter() - t0
+                return res
+            return self._finish(self._degrade(res, f"front end failed: {exc}"), t0)
+        res.num_matches, res.num_features, res.keypoints = len(m), m.num_features, m.cur
+        if not self._started:
+            self._started = True
+            self.frontend.accept(None)
+            res.status, res.keyframe, res.message = "first", True, "first frame"
+            res.T_world_cam = self.T_first.copy()
+            res.keypoints = self.frontend.current_keypoints()
+            self.map.add_keyframe(index, res.T_world_cam)
+            self._kf_depth = depth
+            return self._finish(res, t0)
+        if len(m) < self.cfg.min_matches:
+            return self._finish(self._degrade(res, f"too few matches ({len(m)} < {self.cfg.min_matches})"), t0)
+        res.median_flow = m.median_flow()
+        if not self._initialised:
+            return self._finish(self._initialise(res, m, depth), t0, m)
+        return self._finish(self._track(res, m, depth), t0)
+
+    def _finish(self, res: FrameResult, t0: float, m: Matches | None = None) -> FrameResult:
+        res.T_world_cam = _orthonormalise(res.T_world_cam)
+        if self._T_prev is not None:
+            self._velocity = _inv(self._T_prev) @ res.T_world_cam
+        self._T_prev = res.T_world_cam
+        self._record(res, m if (not self._initialised and res.status == "low_parallax") else None)
+        res.time_s = time.perf_counter() - t0
+        if res.status == "failed":
+            log.warning("frame %d: %s", res.index, res.message)
+        return res
+
+    def _estimate(self, m: Matches) -> PoseEstimate:
+        if self.cfg.estimator == "opencv":
+            return estimate_opencv_baseline(m.ref, m.cur, self.K, self.cfg)
+        return estimate_ours(m.ref, m.cur, self.K, m.scores, self.cfg, self.rng)
+
+    def _usable(self, est: PoseEstimate, m: Matches) -> str | None:
+        """Why ``est`` cannot give a keyframe pair (None: it can)."""
+        if not est.success:
+            return f"no pose: {est.message or 'estimator failed'}"
+        need = max(self.cfg.min_inliers, int(np.ceil(self.cfg.min_inlier_ratio * len(m))))
+        if est.num_inliers < need:
+            return f"too few inliers ({est.num_inliers} < {need} of {len(m)})"
+        if est.degenerate is not None:
+            return est.degenerate.replace("_", " ")
+        if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
+            return f"no cheirality majority ({est.cheirality_count} of {est.num_inliers} inliers in front)"
+        return None
+
+    def _stats(self, res: FrameResult, est: PoseEstimate, m: Matches) -> None:
+        res.iterations, res.num_inliers = est.num_iterations, est.num_inliers
+        res.inlier_ratio = est.num_inliers / max(len(m), 1)
+        res.inlier_mask = est.inliers if est.inliers.shape[0] == len(m) else None
+
+    def _degrade(self, res: FrameResult, why: str, restart: bool = True) -> FrameResult:
+        """Constant velocity; with ``restart`` the keyframe restarts here, in a new map segment."""
+        res.status, res.message = "failed", why
+        res.T_world_cam = self._T_prev @ self._velocity
+        res.scale = self._last_baseline
+        if restart:
+            try:
+                self.frontend.accept(None)
+            except Exception as exc:
+                log.warning("frame %d: front end could not restart: %s", res.index, exc)
+            self.map.add_keyframe(res.index, res.T_world_cam, new_segment=True)
+            self._initialised = False
+        return res
+
+    # -- the first pair of a segment -----------------------------------------------------------------
+    def _initialise(self, res: FrameResult, m: Matches, depth) -> FrameResult:
+        kf = self.map.last
+        need = max(self.cfg.init_parallax_px, self.opt.init_flow_px)
+        if res.median_flow < need:
+            res.status, res.T_world_cam = "low_parallax", kf.T_world_cam.copy()
+            res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need} px, " \
+                          "waiting for the first pair)"
+            self.frontend.skip()
+            return res
+        try:
+            est = self._estimate(m)
+        except Exception as exc:
+            return self._degrade(res, f"estimation failed: {type(exc).__name__}: {exc}")
+        self._stats(res, est, m)
+        why = self._usable(est, m)
+        if why is not None:
+            res.status = "low_parallax" if est.degenerate in ("no_motion", "pure_rotation") else "failed"
+            res.T_world_cam = kf.T_world_cam.copy()
+            res.message = f"{why}, waiting for the first pair"
+            self.frontend.skip()
+            return res
+        inl = np.flatnonzero(est.inliers)
+        t = est.t / max(np.linalg.norm(est.t), 1e-300)
+        X, d1, d2 = _triangulate_pair(est.R, t, _normalise(m.ref[inl], self.K), _normalise(m.cur[inl], self.K))
+        good = (d1 > 0) & (d2 > 0) & np.isfinite(X).all(axis=1)
+        good &= self._parallax_deg(X, _pose(est.R, t)) >= self.opt.tri_min_parallax_deg
+        if good.sum() < self.opt.init_min_points:
+            res.status, res.T_world_cam = "low_parallax", kf.T_world_cam.copy()
+            res.message = (f"low parallax ({good.sum()} points of >= {self.opt.tri_min_parallax_deg} deg < "
+                           f"{self.opt.init_min_points}), waiting for the first pair")
+            self.frontend.skip()
+            return res
+        s, measured = 1.0, True
+        if self.cfg.scale == "depth":
+            sd = depth_scale(self._kf_depth, m.ref[inl][good], X[good])
+            s, measured = (sd, True) if sd is not None else (self._last_baseline, False)
+        elif kf.segment > 0:  # after a break: keep the scene's median depth
+            med = float(np.median(X[good, 2])) if good.sum() >= 10 else None
+            if self._median_depth is not None and med:
+                s, measured = self._median_depth / med, False
+            else:
+                s, measured = self._last_baseline, False
+        T_cur_kf = _pose(est.R, s * t)
+        res.T_world_cam = kf.T_world_cam @ _inv(T_cur_kf)
+        res.status, res.keyframe, res.scale, res.scale_measured = "ok", True, s, measured
+        res.message = "first pair" if kf.segment == 0 else "first pair after a break (scale from the scene depth)"
+        self._last_baseline = s
+        self.frontend.accept(est.inliers)
+        new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[inl], ref_uv=m.ref[inl],
+                                    cur_ids=m.cur_ids[inl], cur_uv=m.cur[inl])
+        self._initialised = True
+        self._kf_count += 1
+        npts = self._triangulate_new()
+        self._kf_tracked = npts
+        res.points_world = self._points_of(new)
+        # frames that waited for this pair: posed on its map, still relative to the first keyframe
+        for rec in self._records:
+            if rec[1] == kf.id and rec[3] is not None:
+                T = self._map_pose(rec[3], None, kf.T_world_cam, kf)
+                if T is not None:
+                    rec[2] = _inv(kf.T_world_cam) @ T[0]
+                    rec[0].message += "; posed on the first pair's map"
+                rec[3] = None
+        return res
+
+    # -- tracking on the map -------------------------------------------------------------------------
+    def _track(self, res: FrameResult, m: Matches, depth) -> FrameResult:
+        kf = self.map.last
+        try:
+            est = self._estimate(m)
+        except Exception as exc:
+            est = PoseEstimate(False, f"estimation failed: {type(exc).__name__}: {exc}")
+        if est.success:
+            self._stats(res, est, m)
+        why = self._usable(est, m)
+        pose = self._map_pose(m, est if est.success else None, self._T_prev @ self._velocity)
+        if pose is None:
+            if why is not None and why not in ("no motion", "pure rotation"):
+                return self._degrade(res, why)
+            if why is None:  # the map lost its points here: a new segment from this pair
+                return self._restart_from_pair(res, m, est)
+            res.status, res.message = ("low_parallax" if why == "no motion" else "pure_rotation"), \
+                f"{why}: rotation only (too few map points)"
+            res.T_world_cam = kf.T_world_cam @ _inv(_pose(est.R, np.zeros(3)))
+            self.frontend.skip()
+            return res
+        T, n_map, map_inl = pose
+        res.T_world_cam = T
+        step = T[:3, 3] - kf.T_world_cam[:3, 3]
+        res.scale, res.scale_measured = float(np.linalg.norm(step)), True
+        if why in ("no motion", "pure rotation"):
+            res.status = "low_parallax" if why == "no motion" else "pure_rotation"
+            res.message = f"{why}: posed on {n_map} map points"
+        kp = self.opt.keyframes
+        gap = res.index - kf.frame
+        want = (res.median_flow >= kp.flow_px or n_map < kp.min_tracked_ratio * self._kf_tracked
+                or gap >= kp.max_gap)
+        if why is None and res.median_flow >= kp.min_flow_px and want:
+            self._new_keyframe(res, m, est, map_inl)
+        else:
+            self.frontend.skip()
+        return res
+
+    def _map_pose(self, m: Matches, est: PoseEstimate | None, T_guess: np.ndarray, kf=None):
+        """(T_world_cur, map points used, bool over matches: map inliers) from the map points the matches see,
+        or None when fewer than ``min_map_points``. Starts from E's rotation with the resected length (or
+        ``T_guess``) and refines the pose on the points (Cauchy loss)."""
+        import pycolmap
+
+        kf = kf or self.map.last
+        use = est.inliers.copy() if est is not None and est.inliers.shape[0] == len(m) else np.ones(len(m), bool)
+        j = kf.index_of(m.ref_ids)
+        pid = np.where(j >= 0, kf.pid[np.maximum(j, 0)], -1)
+        pid[~use] = -1
+        X, ok = self.map.point_positions(pid)
+        if ok.sum() < self.opt.min_map_points:
+            return None
+        uv = m.cur[ok]
+        T_kf_world = _inv(kf.T_world_cam)
+        T_cw = _inv(T_guess)
+        if est is not None and est.degenerate != "no_motion":
+            t = est.t / max(np.linalg.norm(est.t), 1e-300)
+            X_kf = X @ T_kf_world[:3, :3].T + T_kf_world[:3, 3]
+            s = _resect_scale(X_kf, est.R, t, _normalise(uv, self.K)) if est.degenerate is None else 0.0
+            if s is not None:
+                T_cw = _pose(est.R, s * t) @ T_kf_world
+        r = pycolmap.refine_absolute_pose(pycolmap.Rigid3d(pycolmap.Rotation3d(T_cw[:3, :3]), T_cw[:3, 3]),
+                                          uv, X, np.ones((len(uv), 1), dtype=bool), self._camera, self._pose_opts)
+        if r is None:
+            return None
+        M = r["cam_from_world"].matrix()
+        T_cw = np.eye(4)
+        T_cw[:3, :4] = M
+        Xc = X @ T_cw[:3, :3].T + T_cw[:3, 3]
+        px = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-9) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
+        err = np.where(Xc[:, 2] > 0, np.linalg.norm(px - uv, axis=1), np.inf)
+        inl = err < self.opt.pose_outlier_px
+        if inl.sum() < self.opt.min_map_points:
+            return None
+        mask = np.zeros(len(m), dtype=bool)
+        mask[np.flatnonzero(ok)[inl]] = True
+        return _inv(T_cw), int(inl.sum()), mask
+
+    def _restart_from_pair(self, res: FrameResult, m: Matches, est: PoseEstimate) -> FrameResult:
+        """No map points left, but a good pair: the keyframe starts a new segment whose first pair is
+        (keyframe, this frame); its scale comes from the scene's median depth."""
+        kf = self.map.last
+        kf.segment += 1
+        kf.prev = np.full(kf.feat_ids.size, -1, dtype=np.int64)
+        kf.pid = np.full(kf.feat_ids.size, -1, dtype=np.int64)
+        self._initialised = False
+        out = self._initialise(res, m, None)
+        if out.status == "ok":
+            out.message = "map lost: " + out.message
+        return out
+
+    def _new_keyframe(self, res: FrameResult, m: Matches, est: PoseEstimate, map_inl: np.ndarray) -> None:
+        kf = self.map.last
+        j = kf.index_of(m.ref_ids)
+        had_point = (j >= 0) & (kf.pid[np.maximum(j, 0)] >= 0)
+        keep = est.inliers & (map_inl | ~had_point)  # map outliers of this frame do not extend their points
+        self.frontend.accept(keep)
+        idx = np.flatnonzero(keep)
+        new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[idx], ref_uv=m.ref[idx],
+                                    cur_ids=m.cur_ids[idx], cur_uv=m.cur[idx])
+        res.keyframe = True
+        self._kf_count += 1
+        self._triangulate_new()
+        if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
+            rep = self.backend.run(self.map)
+            self.ba_times.append(rep.time_s)
+            if rep.solved:
+                log.info("frame %d: bundle adjustment: %s", res.index, rep.message)
+                res.T_world_cam = new.T_world_cam.copy()
+        pts = new.pid[new.pid >= 0]
+        self._kf_tracked = int(pts.size)
+        res.points_world = self._points_of(new)
+        res.message = res.message or f"keyframe ({pts.size} map points)"
+
+    def _triangulate_new(self) -> int:
+        """Triangulate the newest keyframe's tracks that have no point from the oldest window keyframe on each
+        track; returns the newest keyframe's map points afterwards. Also records the scene's median depth."""
+        win = self.map.window(self.opt.bundle.window)
+        kfs = self.map.keyframes
+        b = len(kfs) - 1
+        oldest = b - (len(win) - 1)
+        new = kfs[b]
+        cand = np.flatnonzero((new.pid < 0) & (new.prev >= 0))
+        if cand.size:
+            pos, idx = self.map.track_origin(b, cand, oldest)
+            T_b_world = _inv(new.T_world_cam)
+            for a in np.unique(pos):
+                if a == b:
+                    continue
+                sel = pos == a
+                A = kfs[a]
+                T_b_a = T_b_world @ A.T_world_cam
+                xa = _normalise(A.uv[idx[sel]], self.K)
+                xb = _normalise(new.uv[cand[sel]], self.K)
+                X, da, db = _triangulate_pair(T_b_a[:3, :3], T_b_a[:3, 3], xa, xb)
+                ok = (da > 0) & (db > 0) & np.isfinite(X).all(axis=1)
+                ok &= self._parallax_deg(X, T_b_a) >= self.opt.tri_min_parallax_deg
+                Xb = X @ T_b_a[:3, :3].T + T_b_a[:3, 3]
+                ok &= self._reproj_ok(X, xa) & self._reproj_ok(Xb, xb)
+                if not ok.any():
+                    continue
+                Xw = X[ok] @ A.T_world_cam[:3, :3].T + A.T_world_cam[:3, 3]
+                pids = self.map.add_points(Xw)
+                self.map.attach_track(b, cand[sel][ok], pids, a)
+        have = new.pid >= 0
+        if have.any():
+            Xw, _ = self.map.point_positions(new.pid[have])
+            Tb = _inv(new.T_world_cam)
+            z = Xw @ Tb[2, :3] + Tb[2, 3]
+            if (z > 0).sum() >= 10:
+                self._median_depth = float(np.median(z[z > 0]))
+        return int(have.sum())
+
+    def _parallax_deg(self, X_a: np.ndarray, T_b_a: np.ndarray) -> np.ndarray:
+        c_b = -T_b_a[:3, :3].T @ T_b_a[:3, 3]  # camera b's centre in frame a
+        r1, r2 = X_a, X_a - c_b
+        cos = np.einsum("ij,ij->i", r1, r2) / np.maximum(np.linalg.norm(r1, axis=1) * np.linalg.norm(r2, axis=1),
+                                                         1e-300)
+        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+    def _reproj_ok(self, Xc: np.ndarray, xn: np.ndarray) -> np.ndarray:
+        f = 0.5 * (self.K[0, 0] + self.K[1, 1])
+        uv = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-12)
+        return np.linalg.norm(uv - xn, axis=1) * f < self.opt.tri_max_error_px
+
+    def _points_of(self, kf, cap: int | None = None) -> np.ndarray | None:
+        cap = cap or self.cfg.max_points_world
+        have = kf.pid[kf.pid >= 0]
+        if have.size == 0:
+            return None
+        X, _ = self.map.point_positions(have[:: max(1, have.size // cap)])
+        return X
+
+
+def _triangulate_pair(R, t, x1, x2):
+    from ransac.geometry import triangulate
+
+    if len(x1) == 0:
+        z = np.zeros(0)
+        return np.zeros((0, 3)), z, z.copy()
+    X, d1, d2 = triangulate(R, np.asarray(t, dtype=np.float64), x1, x2)
+    return np.asarray(X), np.asarray(d1), np.asarray(d2)
+
+
+def _copy_matches(m: Matches) -> Matches:
+    return Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(), m.ref_ids.copy(), m.cur_ids.copy(), m.num_features)
