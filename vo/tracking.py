@@ -131,6 +131,7 @@ class WindowedVO:
         self._velocity = np.eye(4)
         self._kf_count = 0
         self._kf_tracked = 0  # map points tracked when the keyframe was made
+        self._kf_features = 0  # front-end tracks alive at the keyframe
         self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
         self._last_baseline = 1.0
         self._kf_depth = None
@@ -196,6 +197,7 @@ class WindowedVO:
         if not self._started:
             self._started = True
             self.frontend.accept(None)
+            self._kf_features = len(self.frontend.current_keypoints())
             res.status, res.keyframe, res.message = "first", True, "first frame"
             res.T_world_cam = self.T_first.copy()
             res.keypoints = self.frontend.current_keypoints()
@@ -254,6 +256,7 @@ class WindowedVO:
             except Exception as exc:
                 log.warning("frame %d: front end could not restart: %s", res.index, exc)
             self.map.add_keyframe(res.index, res.T_world_cam, new_segment=True)
+            self._kf_features = len(self.frontend.current_keypoints())
             self._initialised = False
         return res
 
@@ -306,6 +309,7 @@ class WindowedVO:
         res.message = "first pair" if kf.segment == 0 else "first pair after a break (scale from the scene depth)"
         self._last_baseline = s
         self.frontend.accept(est.inliers)
+        self._kf_features = len(self.frontend.current_keypoints())
         new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[inl], ref_uv=m.ref[inl],
                                     cur_ids=m.cur_ids[inl], cur_uv=m.cur[inl])
         self._initialised = True
@@ -342,7 +346,10 @@ class WindowedVO:
             res.status, res.message = ("low_parallax" if why == "no motion" else "pure_rotation"), \
                 f"{why}: rotation only (too few map points)"
             res.T_world_cam = kf.T_world_cam @ _inv(_pose(est.R, np.zeros(3)))
-            self.frontend.skip()
+            if why == "pure rotation" and self._rotation_keyframe(est, m):
+                self._new_keyframe(res, m, est, None)
+            else:
+                self.frontend.skip()
             return res
         T, n_map, map_inl = pose
         res.T_world_cam = T
@@ -355,11 +362,18 @@ class WindowedVO:
         gap = res.index - kf.frame
         want = (res.median_flow >= kp.flow_px or n_map < kp.min_tracked_ratio * self._kf_tracked
                 or gap >= kp.max_gap)
-        if why is None and res.median_flow >= kp.min_flow_px and want:
+        if (why is None and res.median_flow >= kp.min_flow_px and want) or \
+                (why == "pure rotation" and (want or self._rotation_keyframe(est, m))):
             self._new_keyframe(res, m, est, map_inl)
         else:
             self.frontend.skip()
         return res
+
+    def _rotation_keyframe(self, est: PoseEstimate, m: Matches) -> bool:
+        """A purely rotating camera starts a keyframe beyond ``rotation_keyframe_deg`` from its keyframe or
+        when half its tracks are gone, so the front end re-detects before the view is lost."""
+        angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
+        return angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features
 
     def _map_pose(self, m: Matches, est: PoseEstimate | None, T_guess: np.ndarray, kf=None):
         """(T_world_cur, map points used, bool over matches: map inliers) from the map points the matches see,
@@ -414,12 +428,15 @@ class WindowedVO:
             out.message = "map lost: " + out.message
         return out
 
-    def _new_keyframe(self, res: FrameResult, m: Matches, est: PoseEstimate, map_inl: np.ndarray) -> None:
+    def _new_keyframe(self, res: FrameResult, m: Matches, est: PoseEstimate, map_inl: np.ndarray | None) -> None:
         kf = self.map.last
         j = kf.index_of(m.ref_ids)
         had_point = (j >= 0) & (kf.pid[np.maximum(j, 0)] >= 0)
-        keep = est.inliers & (map_inl | ~had_point)  # map outliers of this frame do not extend their points
+        keep = est.inliers.copy()
+        if map_inl is not None:  # map outliers of this frame do not extend their points
+            keep &= map_inl | ~had_point
         self.frontend.accept(keep)
+        self._kf_features = len(self.frontend.current_keypoints())
         idx = np.flatnonzero(keep)
         new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[idx], ref_uv=m.ref[idx],
                                     cur_ids=m.cur_ids[idx], cur_uv=m.cur[idx])
