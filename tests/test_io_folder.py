@@ -93,3 +93,39 @@ def test_intrinsics_override_from_a_file(tmp_path):
 def test_bad_intrinsics_override_is_rejected(value, message):
     with pytest.raises(DatasetError, match=message):
         parse_intrinsics(value)
+
+
+def test_natural_order_compares_digit_runs_as_numbers():
+    from vo.io.folder import natural_key
+
+    names = [f"frame{i}.png" for i in range(21)]
+    assert sorted(reversed(names), key=natural_key) == names  # frame2 < frame10 (plain sort: frame10 < frame2)
+    assert sorted(["img_0010.png", "img_0009.png", "img_0100.png"], key=natural_key) == \
+        ["img_0009.png", "img_0010.png", "img_0100.png"]
+
+
+def test_natural_order_is_total_and_stable_for_mixed_names():
+    from vo.io.folder import natural_key
+
+    names = ["b.png", "10.png", "a2.png", "a10.png", "img_9.png", "img_09.png", "Img_10.png", "2.png", "a.png"]
+    once = sorted(names, key=natural_key)
+    assert once == ["2.png", "10.png", "a.png", "a2.png", "a10.png", "b.png", "img_09.png", "img_9.png", "Img_10.png"]
+    assert sorted(reversed(names), key=natural_key) == once  # no ties left to the input order
+
+
+def test_a_folder_of_ffmpeg_numbered_frames_is_read_in_frame_order(tmp_path):
+    root = _folder(tmp_path / "clip", names=[f"frame{i}.png" for i in range(21)])
+    shutil.copy(FIX / "calib_K.txt", root / "calib.txt")
+    seq = open_sequence(root)
+    assert [p.name for p in seq.image_paths] == [f"frame{i}.png" for i in range(21)]
+    assert "warnings" not in seq.meta  # one pattern: nothing to warn about
+
+
+def test_a_folder_mixing_name_patterns_warns_which_order_was_used(tmp_path):
+    root = _folder(tmp_path / "mix", names=["frame1.png", "frame2.png", "frame10.png", "img_0001.png"])
+    shutil.copy(FIX / "calib_K.txt", root / "calib.txt")
+    seq = open_sequence(root)
+    assert [p.name for p in seq.image_paths] == ["frame1.png", "frame2.png", "frame10.png", "img_0001.png"]
+    (warning,) = seq.meta["warnings"]
+    assert "2 patterns" in warning and "frame#.png x3" in warning and "img_#.png x1" in warning
+    assert "natural order" in warning and "first frame1.png, last img_0001.png" in warning

@@ -3,10 +3,14 @@
 Calibration: ``calib.txt`` (KITTI ``P0:`` line, 12 numbers, or a 3x3 K [+ a line of distortion
 coefficients]), ``intrinsics.txt`` (``fx fy cx cy [k1 k2 p1 p2 [k3]]``) or ``camera.yaml``, unless
 ``intrinsics=`` is given. Timestamps: ``times.txt`` (one per image, seconds) or index / 10.
-Optional ground truth: ``poses.txt`` (KITTI format, one per image).
+Optional ground truth: ``poses.txt`` (KITTI format, one per image). Images are taken in natural
+order of their names (``frame2`` before ``frame10``); a folder whose names mix several patterns gets
+a warning (``meta["warnings"]``) saying which order was used.
 """
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -19,14 +23,42 @@ IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".
 DEFAULT_RATE_HZ = 10.0
 
 
-def list_images(folder: Path) -> list[Path]:
-    """Image files directly in ``folder``, sorted by name (numerically when the names are numbers)."""
-    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS]
+def natural_key(name: str) -> tuple:
+    """Sort key of a file name in natural order: digit runs compare as numbers (frame2 < frame10,
+    img_0009 < img_0010), text case-insensitively; ties (img_9 / img_09, Frame1 / frame1) by the name itself.
 
-    def key(p: Path):
-        stem = p.stem
-        return (0, int(stem), "") if stem.isdigit() else (1, 0, stem)
-    return sorted(files, key=key)
+    Text always sits at the even positions of the key and numbers at the odd ones, so any two names
+    compare (never a number against a text) and the order is total and stable for mixed names.
+    """
+    stem, ext = os.path.splitext(name)  # the stem first: a.png before a2.png
+    parts = re.split(r"([0-9]+)", stem)
+    return tuple(int(x) if k % 2 else x.casefold() for k, x in enumerate(parts)), ext.casefold(), name
+
+
+def list_images(folder: Path) -> list[Path]:
+    """Image files directly in ``folder`` in natural order of their names (see :func:`natural_key`)."""
+    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS]
+    return sorted(files, key=lambda p: natural_key(p.name))
+
+
+def name_patterns(names: list[str]) -> dict[str, int]:
+    """How many names follow each pattern (digit runs as ``#``: ``frame#.png``; names without a digit
+    count as one pattern), most common first."""
+    counts: dict[str, int] = {}
+    for name in names:
+        pat = re.sub(r"[0-9]+", "#", name) if re.search(r"[0-9]", name) else "(names without a number)"
+        counts[pat] = counts.get(pat, 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
+def order_warning(where: str, files: list[Path]) -> str | None:
+    """A warning line when the names mix several patterns, saying which order was used; else None."""
+    pats = name_patterns([p.name for p in files])
+    if len(pats) < 2:
+        return None
+    shown = ", ".join(f"{pat} x{c}" for pat, c in list(pats.items())[:4]) + (", ..." if len(pats) > 4 else "")
+    return (f"{where}: image names follow {len(pats)} patterns ({shown}); the frames are read in natural "
+            f"order (digit runs compared as numbers, then text): first {files[0].name}, last {files[-1].name}")
 
 
 def probe_image(path: Path) -> tuple[int, int]:
@@ -102,12 +134,15 @@ def find_calibration(root: Path, intrinsics, meta: dict) -> tuple[np.ndarray, np
 
 
 def open_folder(root: Path, intrinsics=None) -> Sequence:
-    """A plain folder of images (sorted by name) + calibration; see the module docstring."""
+    """A plain folder of images (in natural order of their names) + calibration; see the module docstring."""
     root = Path(root)
     images = list_images(root)
     if not images:
         raise DatasetError(f"{root}: no images in the folder (looked for {', '.join(IMAGE_EXTENSIONS)})")
-    meta: dict = {}
+    meta: dict = {"order": "natural (digit runs compared as numbers)"}
+    warning = order_warning(root.name, images)
+    if warning:
+        meta["warnings"] = [warning]
     K, dist = find_calibration(root, intrinsics, meta)
     size = probe_image(images[0])
     n = len(images)
