@@ -112,25 +112,42 @@ def read_gt_kitti(path: Path, count: int, timestamps: np.ndarray, meta: dict) ->
     return traj.poses[:count].copy()
 
 
-def find_calibration(root: Path, intrinsics, meta: dict) -> tuple[np.ndarray, np.ndarray | None]:
-    """(K, dist) from the override or a calibration file in ``root``; DatasetError if none."""
+CALIBRATION_FILES = ("calib.txt", "intrinsics.txt", "camera.yaml", "camera.yml", "sensor.yaml", "calib.yaml")
+
+
+def find_calibration(root: Path, intrinsics, meta: dict, *, first: tuple[str, ...] = (),
+                     where: str | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """(K, dist) from the override or a calibration file in ``root``; DatasetError if none.
+
+    ``first``: file names tried before :data:`CALIBRATION_FILES` (a video's ``<stem>.txt``); ``where``:
+    what the error names instead of the folder (e.g. the video file).
+    """
+    from vo.io.calib import read_calibration_file
+
     if intrinsics is not None:
         meta["intrinsics_source"] = "override"
         return parse_intrinsics(intrinsics)
-    for name, reader in (("calib.txt", read_calib_any), ("intrinsics.txt", read_intrinsics_txt)):
+    for name in first:
         p = root / name
         if p.is_file():
             meta["intrinsics_source"] = name
-            return reader(p)
-    for name in ("camera.yaml", "camera.yml", "sensor.yaml", "calib.yaml"):
+            return read_calibration_file(p)
+    for name in CALIBRATION_FILES:
         p = root / name
-        if p.is_file():
-            meta["intrinsics_source"] = name
-            K, dist, _ = read_yaml_calib(p)
-            return K, dist
-    raise DatasetError(f"{root}: calibration missing: expected calib.txt (P0: ... or a 3x3 K), "
-                       f"intrinsics.txt (fx fy cx cy [k1 k2 p1 p2 [k3]]) or camera.yaml in the folder, "
-                       f"or pass --intrinsics")
+        if not p.is_file():
+            continue
+        meta["intrinsics_source"] = name
+        if name == "calib.txt":
+            return read_calib_any(p)
+        if name == "intrinsics.txt":
+            return read_intrinsics_txt(p)
+        K, dist, _ = read_yaml_calib(p)
+        return K, dist
+    expected = "".join(f"{n}, " for n in first)
+    place = "in the folder" if where is None else "beside it"
+    raise DatasetError(f"{where or root}: calibration missing: expected {expected}calib.txt (P0: ... or a 3x3 K), "
+                       f"intrinsics.txt (fx fy cx cy [k1 k2 p1 p2 [k3]]) or camera.yaml {place}, "
+                       f"or pass --intrinsics fx,fy,cx,cy")
 
 
 def open_folder(root: Path, intrinsics=None) -> Sequence:
