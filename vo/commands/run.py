@@ -1,12 +1,14 @@
 """`python -m vo run [SEQUENCE/]`: monocular VO over a sequence, with trajectory files, metrics, plot, recording."""
 from __future__ import annotations
 
-HELP = "run monocular visual odometry on an image sequence (default: the synthetic demo sequence)"
+HELP = "run monocular visual odometry on an image sequence or a video (default: the synthetic demo sequence)"
 
 DESCRIPTION = """\
 Run monocular visual odometry on SEQUENCE/ (KITTI, TUM RGB-D, EuRoC, synthetic or a plain image folder
-with a calibration file; the layout is detected). Without SEQUENCE the default synthetic sequence is
-rendered once (cached under datasets/synthetic/) and used.
+with a calibration file; the layout is detected; a plain folder's images are taken in natural order,
+frame2 before frame10) or on a video file (.mp4 .avi .mov .mkv ..., what OpenCV decodes; decoded as
+the run goes; calibration from --intrinsics or a clip.txt / intrinsics.txt / camera.yaml beside it).
+Without SEQUENCE the default synthetic sequence is rendered once (cached under datasets/synthetic/) and used.
 
 Per frame: features (--frontend) -> matches to the last keyframe -> essential matrix and pose by our RANSAC
 (--solver, Sampson distance, threshold 1 px, PROSAC ordered by match quality) -> scale (--scale) ->
@@ -35,7 +37,8 @@ SCALES = ("triangulation", "gt", "depth", "none")
 
 def add_arguments(parser):
     parser.add_argument("sequence", nargs="?", default=None, metavar="SEQUENCE/",
-                        help="sequence folder (default: the synthetic demo sequence, rendered on first use)")
+                        help="sequence folder or video file (default: the synthetic demo sequence, rendered on "
+                             "first use)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: runs/<sequence-name>/)")
     parser.add_argument("--frontend", default="klt", choices=FRONTENDS,
@@ -56,11 +59,14 @@ def add_arguments(parser):
                              "none (unit steps)")
     parser.add_argument("--intrinsics", default=None, metavar="CALIB",
                         help="camera intrinsics instead of the sequence's: 'fx,fy,cx,cy[,k1,k2,p1,p2[,k3]]' (pixels) "
-                             "or a calibration file (calib.txt, intrinsics.txt, camera.yaml); for folders without "
-                             "one")
+                             "or a calibration file (calib.txt, intrinsics.txt, camera.yaml); for folders and "
+                             "videos without one")
     parser.add_argument("--max-frames", type=int, default=None, metavar="N",
                         help="process at most N frames (default: all)")
     parser.add_argument("--start", type=int, default=0, metavar="N", help="first frame index (default: 0)")
+    parser.add_argument("--stride", type=int, default=1, metavar="N",
+                        help="use every N-th frame from --start (ground truth, timestamps and depth alike; "
+                             "--max-frames counts the frames used) (default: 1)")
     parser.add_argument("--seed", type=int, default=0, metavar="S",
                         help="seed of every random choice (RANSAC sampling); same seed, same result (default: 0)")
     parser.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
@@ -75,14 +81,18 @@ def main(args) -> int:
         raise VOError(f"--max-frames must be at least 1, got {args.max_frames}")
     if args.start < 0:
         raise VOError(f"--start must be >= 0, got {args.start}")
+    if args.stride < 1:
+        raise VOError(f"--stride must be at least 1, got {args.stride}")
     if args.align_tracks and args.frontend != "klt":
         raise VOError("--align-tracks needs --frontend klt")
     seq = _open(args.sequence, args.intrinsics)
+    for warning in seq.meta.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     out = prepare_output(args.out, seq.name)
     cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed)
     if args.align_tracks:
         cfg.frontend_options = {**cfg.frontend_options, "align": True}
-    summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames,
+    summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
                            rerun=not args.no_rerun, progress=not args.quiet)
     if not args.quiet:
         print(summary.table())
@@ -101,10 +111,8 @@ def _open(path, intrinsics=None):
         path = vo.synthetic.default_sequence_path()
     p = Path(path)
     if not p.exists():
-        raise VOError(f"{p}: no such folder")
-    if not p.is_dir():
-        raise VOError(f"{p}: not a folder (give the sequence folder)")
-    return vo.io.open_sequence(p, intrinsics=intrinsics)
+        raise VOError(f"{p}: no such folder or file")
+    return vo.io.open_sequence(p, intrinsics=intrinsics)  # a folder, or a file: a video
 
 
 # ------------------------------------------------------------------------------------------- the run
@@ -135,8 +143,13 @@ def prepare_output(out, sequence_name: str) -> Path:
     return path
 
 
-def slice_sequence(seq, start: int = 0, max_frames: int | None = None):
-    """The frames [start, start + max_frames) of ``seq`` (a new Sequence); VOError when nothing is left."""
+def slice_sequence(seq, start: int = 0, max_frames: int | None = None, stride: int = 1):
+    """Frames start, start + stride, ... of ``seq``, at most ``max_frames`` of them (a new Sequence: images,
+    timestamps, ground truth and depth alike); VOError when nothing is left.
+
+    Arrays are sliced, not copied (views): a video's timestamps, filled in as its frames are decoded
+    (vo.io.video), show through.
+    """
     from vo.errors import VOError
 
     n = len(seq)
@@ -144,14 +157,15 @@ def slice_sequence(seq, start: int = 0, max_frames: int | None = None):
         raise VOError(f"{seq.root}: the sequence has no images")
     if start >= n:
         raise VOError(f"--start {start}: the sequence has only {n} frames")
-    stop = n if max_frames is None else min(n, start + max_frames)
-    if start == 0 and stop == n:
+    stop = n if max_frames is None else min(n, start + (max_frames - 1) * stride + 1)
+    if start == 0 and stop == n and stride == 1:
         return seq
-    sl = slice(start, stop)
+    sl = slice(start, stop, stride)
     return replace(
         seq, image_paths=list(seq.image_paths[sl]), timestamps=np.asarray(seq.timestamps)[sl],
         gt_poses=None if seq.gt_poses is None else np.asarray(seq.gt_poses)[sl],
-        depth_paths=None if seq.depth_paths is None else list(seq.depth_paths[sl]))
+        depth_paths=None if seq.depth_paths is None else list(seq.depth_paths[sl]),
+        meta={**seq.meta, "selection": {"start": start, "stop": stop, "stride": stride}})
 
 
 def _png_size(path) -> tuple[int, int] | None:
@@ -170,13 +184,14 @@ def check_image_sizes(seq) -> None:
     """VOError naming the first PNG frame whose header size differs from the sequence's image size.
 
     Only headers are read (fast for long sequences); files that are not readable PNGs are left to the
-    run, where they become degraded frames.
+    run, where they become degraded frames. A video's frames (vo.io.video.VideoFrame, not files) come from
+    one stream: nothing to read ahead; each decoded frame's size is checked as it is loaded.
     """
     from vo.errors import VOError
 
     want = tuple(int(v) for v in seq.image_size)
     for p in seq.image_paths:
-        if str(p).lower().endswith(".png"):
+        if isinstance(p, (str, os.PathLike)) and str(p).lower().endswith(".png"):
             size = _png_size(p)
             if size is not None and size != want:
                 raise VOError(f"{p}: image is {size[0]}x{size[1]} but the sequence's images are "
@@ -282,6 +297,12 @@ class RunSummary:
         c = m["counts"]
         rows = [
             ("sequence", f"{m['sequence']} ({m['layout']}, {m['frames']} frames)"),
+        ]
+        inp = m.get("input", {})
+        if inp.get("first"):
+            every = f", every {inp['stride']}" if inp.get("stride", 1) > 1 else ""
+            rows.append(("input", f"{inp['first']} .. {inp['last']} ({inp['count']} frames{every})"))
+        rows += [
             ("frames", f"{m['frames']}  tracked {c['tracked']}  failed {c['failed']}  low parallax "
                        f"{c['low_parallax']}  pure rotation {c['pure_rotation']}  keyframes {c['keyframes']}"),
             ("speed", f"{m['fps']:.1f} fps end to end ({m['elapsed_s']:.2f} s)"),
@@ -310,9 +331,13 @@ class RunSummary:
 
 
 def _loader(seq, want_depth: bool):
+    from vo.errors import InputEnded
+
     def load(i):
         try:
             img = seq.load_image(i)
+        except InputEnded:  # no frames after this one (a truncated video): the run stops here
+            raise
         except Exception as exc:  # DatasetError, or anything cv2 throws at a broken file
             return None, None, str(exc)
         depth = None
@@ -326,18 +351,19 @@ def _loader(seq, want_depth: bool):
 
 
 def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None = None, rerun: bool = True,
-                 progress: bool = False, frontend=None, write_plot: bool = True) -> RunSummary:
+                 progress: bool = False, frontend=None, write_plot: bool = True, stride: int = 1) -> RunSummary:
     """Run the VO loop over ``seq`` writing all outputs to ``out``; Ctrl-C ends the run cleanly.
 
-    ``frontend`` may replace the configured one (tests inject faulty front ends).
+    ``frontend`` may replace the configured one (tests inject faulty front ends). An input that ends
+    early (a truncated video) stops the run there: the outputs hold the frames done, then VOError.
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from vo.errors import VOError
+    from vo.errors import InputEnded, VOError
     from vo.pipeline import VisualOdometry
     from vo.trajectory import TrajectoryWriter
 
-    seq = slice_sequence(seq, start, max_frames)
+    seq = slice_sequence(seq, start, max_frames, stride)
     n = len(seq)
     gt = None if seq.gt_poses is None else np.asarray(seq.gt_poses, dtype=np.float64)
     has_gt = gt is not None and bool(np.isfinite(gt.reshape(n, -1)).all(axis=1).any())
@@ -378,6 +404,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     load = _loader(seq, cfg.scale == "depth")
     interrupted = False
     write_error = None  # OSError that stopped the run (outputs not writable any more)
+    input_end = None  # InputEnded that stopped the run (a truncated video)
     n_failed = 0
     import cv2
 
@@ -410,10 +437,10 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         per["keyframe"].append(bool(r.keyframe))
         if r.status == "failed":
             n_failed += 1
-            failures.append({"frame": start + i, "message": r.message})
-            bar.note(f"frame {start + i}: failed: {r.message}")
+            failures.append({"frame": start + stride * i, "message": r.message})
+            bar.note(f"frame {start + stride * i}: failed: {r.message}")
         elif r.status in ("low_parallax", "pure_rotation"):
-            failures.append({"frame": start + i, "message": r.message, "degraded": r.status})
+            failures.append({"frame": start + stride * i, "message": r.message, "degraded": r.status})
         if rec is not None:
             stats = {"num_matches": r.num_matches, "num_inliers": r.num_inliers,
                      "inlier_ratio": r.inlier_ratio, "ransac_iterations": r.iterations,
@@ -424,7 +451,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 stats["step_tdir_err_deg"] = tdir
                 if cfg.scale in ("gt", "depth"):
                     stats["position_err_m"] = float(np.linalg.norm(T[:3, 3] - gt[i][:3, 3]))
-            rec.log_frame(start + i, timestamp=timestamps[i], image=img, T_world_cam=T,
+            rec.log_frame(start + stride * i, timestamp=timestamps[i], image=img, T_world_cam=T,
                           keypoints=r.keypoints, inlier_mask=r.inlier_mask, points_world=r.points_world,
                           stats=stats, status=r.status if not r.message or r.status == "ok"
                           else f"{r.status}: {r.message}")
@@ -439,7 +466,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 img, depth, err = nxt.result()
             nxt = pool.submit(load, i + 1) if i + 1 < n else None
             g = gt[i] if has_gt else None
-            r = vo.process(start + i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
+            r = vo.process(start + stride * i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
             for rr in vo.take_released():  # held frames whose poses are final now, oldest first
                 emit(rr, *held.pop(rr.index))
             if r.provisional:
@@ -449,6 +476,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             bar.update(i + 1, n_failed)
     except KeyboardInterrupt:
         interrupted = True
+    except InputEnded as exc:
+        input_end = exc
     except OSError as exc:  # an output could not be written (disk full, device gone): stop, keep the rest
         write_error = exc
     finally:
@@ -480,12 +509,14 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         metrics["evaluation_note"] = "no ground truth in this sequence"
     if write_error is not None:
         metrics["write_error"] = _why(write_error)
+    if input_end is not None:
+        metrics["input_ended"] = str(input_end)
     if rec is not None:
         try:
             try:
                 if ev is not None and write_error is None:
                     ok = np.flatnonzero(np.isfinite(gt[:done].reshape(done, -1)).all(axis=1))
-                    rec.log_series("ate_m", start + ok, ev.metrics["ate_errors"], timestamps[:done][ok])
+                    rec.log_series("ate_m", start + stride * ok, ev.metrics["ate_errors"], timestamps[:done][ok])
             finally:
                 rec.close()
         except OSError as exc:
@@ -500,6 +531,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     if write_error is not None:
         raise VOError(f"{out}: writing the outputs failed after {done} frames ({_why(write_error)}); "
                       "what was written before is kept")
+    if input_end is not None and input_end.truncated:
+        raise VOError(f"{input_end}; the outputs in {out} hold the {done} frames before it")
     return RunSummary(seq.name, out, metrics, paths, interrupted)
 
 
@@ -556,10 +589,28 @@ def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrup
                    "threshold_px": cfg.threshold, "confidence": cfg.confidence,
                    "max_iterations": cfg.max_iterations, "refine": cfg.refine, "min_parallax_px": cfg.min_parallax_px,
                    "seed": cfg.seed, "start": start, "max_frames": max_frames,
+                   "stride": seq.meta.get("selection", {}).get("stride", 1),
                    "frontend_options": dict(cfg.frontend_options)},
+        "input": _input_info(seq, done),
         "fps": done / elapsed if elapsed > 0 else 0.0, "elapsed_s": elapsed,
         "counts": counts, "failures": failures, "per_frame": per,
     }
+
+
+def _input_info(seq, done: int) -> dict:
+    """The first and last file (video frame) the run used and how many, the order and the reader's warnings."""
+    def name(p):
+        return getattr(p, "name", str(p))
+
+    info = {"first": name(seq.image_paths[0]) if done else None,
+            "last": name(seq.image_paths[done - 1]) if done else None, "count": done,
+            "stride": seq.meta.get("selection", {}).get("stride", 1)}
+    for key in ("order", "video", "timestamps", "intrinsics_source"):
+        if key in seq.meta:
+            info[key] = seq.meta[key]
+    if seq.meta.get("warnings"):
+        info["warnings"] = list(seq.meta["warnings"])
+    return info
 
 
 def _evaluate(seq, gt, poses, timestamps, metrics):
