@@ -22,16 +22,18 @@ class BundleOptions:
     """Settings of the local bundle adjustment (documented defaults).
 
     ``window``: keyframes optimised; ``every``: keyframes between two solves (1: after every keyframe);
-    ``fixed``: oldest window keyframes held constant (the gauge: 2 fixes the scale); ``loss_px``: Cauchy
+    ``fixed``: oldest window keyframes held constant (the gauge; more than two, so that the scale rests on a
+    longer baseline than one keyframe step; while the window still starts at its segment's first keyframe,
+    only the first pair is held, since it alone defines the unit, see :func:`gauge_size`); ``loss_px``: Cauchy
     scale; ``outlier_px``: reprojection error above which an observation is removed after a solve;
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
     gets half)."""
 
-    window: int = 20
+    window: int = 25
     every: int = 5
-    fixed: int = 2
+    fixed: int = 5
     loss_px: float = 1.0
-    outlier_px: float = 3.0
+    outlier_px: float = 1.0
     max_iterations: int = 10
     function_tolerance: float = 1e-6
     num_threads: int = 1
@@ -86,6 +88,14 @@ def _gather_uv(kfs, k, f) -> np.ndarray:
         sel = k == a
         out[sel] = kfs[a].uv[f[sel]]
     return out
+
+
+def gauge_size(window: list[Keyframe], fixed: int) -> int:
+    """Keyframes held constant at the start of ``window``: the segment's first pair while the window starts
+    at the segment's first keyframe (later keyframes there were never adjusted), else ``fixed``."""
+    if window and window[0].segment_start:
+        return min(2, len(window))
+    return min(int(fixed), len(window))
 
 
 class LocalBundleAdjuster:
@@ -144,12 +154,13 @@ class LocalBundleAdjuster:
         cfg = pc.BundleAdjustmentConfig()
         for k in range(len(kfs)):
             cfg.add_image(k + 1)
-        for k in range(min(int(self.opt.fixed), len(kfs))):
+        nfix = gauge_size(kfs, self.opt.fixed)
+        for k in range(nfix):
             cfg.set_constant_rig_from_world_pose(rec.image(k + 1).frame_id)
         cfg.set_constant_cam_intrinsics(1)
         pc.create_default_bundle_adjuster(self._options(iterations), cfg, rec).solve()
         for k, kf in enumerate(kfs):
-            if k < int(self.opt.fixed):
+            if k < nfix:
                 continue
             M = rec.image(k + 1).cam_from_world().matrix()
             T = np.eye(4)
@@ -163,7 +174,8 @@ class LocalBundleAdjuster:
         t0 = time.perf_counter()
         rep = BundleReport()
         kfs = mp.window(self.opt.window)
-        if len(kfs) <= int(self.opt.fixed):
+        nfix = gauge_size(kfs, self.opt.fixed)
+        if len(kfs) <= nfix:
             rep.message = f"window of {len(kfs)} keyframes: nothing free"
             return self._done(rep, t0)
         ki, fi, pi = mp.observations(kfs)
@@ -194,7 +206,7 @@ class LocalBundleAdjuster:
         rep.final_rms_px = float(np.sqrt(np.mean(np.minimum(err, 1e3) ** 2))) if err.size else float("nan")
         rep.keyframes, rep.points, rep.observations = len(kfs), int(np.unique(pi).size), int(pi.size)
         rep.solved = True
-        rep.moved_kf_ids = [kf.id for kf in kfs[int(self.opt.fixed):]]
+        rep.moved_kf_ids = [kf.id for kf in kfs[nfix:]]
         rep.message = (f"{rep.keyframes} keyframes, {rep.points} points, {rep.observations} observations, "
                        f"rms {rep.initial_rms_px:.2f} -> {rep.final_rms_px:.2f} px, {rep.removed} removed")
         return self._done(rep, t0)

@@ -29,6 +29,7 @@ class Keyframe:
     prev: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # index in previous kf, -1
     pid: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # point id, -1
     segment: int = 0  # keyframes of one segment are linked by tracks (a break starts a new one)
+    segment_start: bool = False  # the first keyframe of its segment
 
     def index_of(self, ids: np.ndarray) -> np.ndarray:
         """Indices of front-end feature ``ids`` in this keyframe (-1 where absent)."""
@@ -78,7 +79,8 @@ class Map:
         when it did not have them yet), and they observe the points the previous features observed."""
         prev_kf = self.last
         seg = (prev_kf.segment + (1 if new_segment else 0)) if prev_kf is not None else 0
-        kf = Keyframe(self._next_kf, int(frame), np.asarray(T_world_cam, dtype=np.float64).copy(), segment=seg)
+        kf = Keyframe(self._next_kf, int(frame), np.asarray(T_world_cam, dtype=np.float64).copy(), segment=seg,
+                      segment_start=prev_kf is None or new_segment)
         self._next_kf += 1
         if cur_ids is not None and len(cur_ids):
             kf._append(cur_ids, cur_uv)

@@ -40,7 +40,7 @@ log.addHandler(logging.NullHandler())
 
 ESTIMATORS = ("ours", "opencv")
 SOLVERS = ("5pt", "8pt")
-BACKENDS = ("window", "none")
+BACKENDS = ("auto", "window", "none")
 
 
 @dataclass
@@ -108,8 +108,9 @@ class VOConfig:
     # a turn frame after 4 samples on a wrong model that the best-ranked matches all fitted (2.98 deg off)
     engine_options: dict = field(default_factory=lambda: {"local_optimization": False, "min_iterations": 16})
     # "window": keyframe map + sliding-window bundle adjustment (vo.tracking.WindowedVO, its options in
-    # ``window``, a vo.tracking.WindowOptions or None for the defaults); "none": this module's frame-to-frame loop
-    backend: str = "none"
+    # ``window``: a vo.tracking.WindowOptions, a dict for WindowOptions.from_dict, or None for the defaults);
+    # "none": this module's frame-to-frame loop; "auto": window for the triangulation and depth scales
+    backend: str = "auto"
     window: object = None
 
     def validate(self) -> None:
@@ -289,11 +290,19 @@ def warm_up(cfg: VOConfig) -> float:
     return time.perf_counter() - t0
 
 
+def resolve_backend(cfg: VOConfig) -> str:
+    """"window" or "none": what ``cfg.backend`` means for its scale mode ("auto": window for triangulation
+    and depth, whose scale the map carries; gt and none scale each keyframe pair on its own)."""
+    if cfg.backend == "auto":
+        return "window" if cfg.scale in ("triangulation", "depth") else "none"
+    return cfg.backend
+
+
 def make_vo(K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
             frontend: Frontend | None = None):
     """The loop ``config.backend`` names: :class:`vo.tracking.WindowedVO` or :class:`VisualOdometry`."""
     cfg = config or VOConfig()
-    if cfg.backend == "window":
+    if resolve_backend(cfg) == "window":
         from vo.tracking import WindowedVO
 
         return WindowedVO(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend)

@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo.backend import BundleOptions, LocalBundleAdjuster
+from vo.backend import BundleOptions, LocalBundleAdjuster, gauge_size
 from vo.frontend import Frontend, Matches, make_frontend
+from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
     estimate_ours, estimate_opencv_baseline
@@ -55,12 +56,13 @@ class WindowOptions:
     bundle: BundleOptions = field(default_factory=BundleOptions)
     keyframes: KeyframePolicy = field(default_factory=KeyframePolicy)
     min_map_points: int = 20  # map points a frame must see to be posed on the map
-    pose_outlier_px: float = 3.0  # map observations above this error after the pose refinement are outliers
+    pose_outlier_px: float = 1.0  # map observations above this error after the pose refinement are outliers
     tri_min_parallax_deg: float = 0.5  # a new point needs this ray angle between its two views
     init_flow_px: float = 10.0  # median flow the first pair of a segment needs (it fixes map and scale)
     init_min_points: int = 50  # ... and points it triangulates within the parallax and error bounds
     tri_max_error_px: float = 2.0  # ... and reprojects within this in both
-    max_pending_frames: int = 60  # frames held before the first pair of a segment (then posed on its map)
+    max_pending_frames: int = 60  # frames held for a segment's first pair or its height correction
+    height: HeightOptions = field(default_factory=HeightOptions)  # scale across a break (vo.height)
 
     @staticmethod
     def from_dict(d: dict | None) -> "WindowOptions":
@@ -71,7 +73,7 @@ class WindowOptions:
             head, _, tail = k.partition(".")
             if tail or isinstance(v, dict):
                 sub = getattr(o, head, None)
-                if not isinstance(sub, (BundleOptions, KeyframePolicy)):
+                if not isinstance(sub, (BundleOptions, KeyframePolicy, HeightOptions)):
                     raise ValueError(f"window option {k!r}: no such group")
                 for kk, vv in ({tail: v} if tail else v).items():
                     if not hasattr(sub, kk):
@@ -120,6 +122,7 @@ class WindowedVO:
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
         self.map = Map()
         self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
+        self.height = HeightPrior(self.opt.height)
         self._camera = pycolmap.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
                                        params=[self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
         self._pose_opts = pycolmap.AbsolutePoseRefinementOptions()
@@ -138,22 +141,40 @@ class WindowedVO:
         self._records: deque = deque()  # [FrameResult, keyframe id, T_kf_cur, matches or None] in order
         self.ba_times: list[float] = []
 
+    def backend_stats(self) -> dict:
+        """Bundle-adjustment cost of the run so far: calls, keyframes, ms per call (median, p95, max) and per
+        keyframe (total / keyframes), observations removed; for metrics.json."""
+        reps = self.backend.reports
+        t = np.array([r.time_s for r in reps]) * 1e3
+        solved = [r for r in reps if r.solved]
+        q = (lambda p: round(float(np.percentile(t, p)), 2)) if t.size else (lambda p: None)
+        return {"kind": "window", "window": int(self.opt.bundle.window), "every": int(self.opt.bundle.every),
+                "fixed": int(self.opt.bundle.fixed), "calls": len(reps), "solved": len(solved),
+                "keyframes": int(self._kf_count), "ba_ms_median": q(50), "ba_ms_p95": q(95),
+                "ba_ms_max": round(float(t.max()), 2) if t.size else None,
+                "ba_ms_per_keyframe": round(float(t.sum()) / max(self._kf_count, 1), 2),
+                "observations_removed": int(sum(r.removed for r in reps)),
+                "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
+
     # -- fixed lag -----------------------------------------------------------------------------------
     def _movable_from(self) -> int:
-        """Smallest keyframe id the backend may still move (ids below are final): the window's oldest
-        ``fixed`` keyframes are the gauge of every later solve, and older segments are never solved again."""
+        """Smallest keyframe id the backend may still move (ids below are final): the window's gauge
+        keyframes (:func:`vo.backend.gauge_size`) stay so in every later solve, and older segments are never
+        solved again."""
         win = self.map.window(self.opt.bundle.window)
-        f = int(self.opt.bundle.fixed)
         if not win:
             return 0
+        f = gauge_size(win, self.opt.bundle.fixed)
         return win[f].id if len(win) > f else win[-1].id + 1
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Frames whose poses are final, oldest first; ``final``: all frames still held, as they are now."""
         limit = float("inf") if final else self._movable_from()
-        if not self._initialised and self.map.window(1):  # the segment's first keyframe waits for its pair
-            limit = min(limit, self.map.window(1)[0].id if len(self.map.window(self.opt.bundle.window)) == 1
-                        else limit)
+        win = self.map.window(self.opt.bundle.window)
+        if not final and win and (not self._initialised or self.height.pending):
+            # frames of a segment without its first pair, or waiting for its height correction, wait too
+            start = next(kf for kf in reversed(self.map.keyframes) if kf.segment_start)
+            limit = min(limit, start.id)
         out = []
         while self._records and self._records[0][1] < limit:
             res, kf_id, T_kf_cur, _ = self._records.popleft()
@@ -162,7 +183,6 @@ class WindowedVO:
                 res.T_world_cam = _orthonormalise(kf.T_world_cam @ T_kf_cur)
             res.provisional = False
             out.append(res)
-        win = self.map.window(self.opt.bundle.window)
         if not final and win:  # what neither the window nor a held frame needs
             self.map.drop_before(min([win[0].id] + ([self._records[0][1]] if self._records else [])))
         return out
@@ -257,6 +277,7 @@ class WindowedVO:
                 log.warning("frame %d: front end could not restart: %s", res.index, exc)
             self.map.add_keyframe(res.index, res.T_world_cam, new_segment=True)
             self._kf_features = len(self.frontend.current_keypoints())
+            self.height.start_break()
             self._initialised = False
         return res
 
@@ -367,6 +388,8 @@ class WindowedVO:
             self._new_keyframe(res, m, est, map_inl)
         else:
             self.frontend.skip()
+        if self.height.pending:
+            self._correct_height(res)
         return res
 
     def _rotation_keyframe(self, est: PoseEstimate, m: Matches) -> bool:
@@ -420,6 +443,8 @@ class WindowedVO:
         (keyframe, this frame); its scale comes from the scene's median depth."""
         kf = self.map.last
         kf.segment += 1
+        kf.segment_start = True
+        self.height.start_break()
         kf.prev = np.full(kf.feat_ids.size, -1, dtype=np.int64)
         kf.pid = np.full(kf.feat_ids.size, -1, dtype=np.int64)
         self._initialised = False
@@ -449,10 +474,52 @@ class WindowedVO:
             if rep.solved:
                 log.info("frame %d: bundle adjustment: %s", res.index, rep.message)
                 res.T_world_cam = new.T_world_cam.copy()
+        if not self.height.pending:
+            self.height.observe(new.T_world_cam, self.map.points)
         pts = new.pid[new.pid >= 0]
         self._kf_tracked = int(pts.size)
         res.points_world = self._points_of(new)
         res.message = res.message or f"keyframe ({pts.size} map points)"
+
+    def _correct_height(self, res: FrameResult) -> None:
+        """While a break waits for its height correction: measure this frame's height on the new map, and
+        rescale the segment once enough agree (or give up after ``max_pending_frames`` held frames)."""
+        start = self._segment_start()
+        lam = self.height.observe(res.T_world_cam, self.map.points)
+        if lam is not None:
+            T_start_cur = _inv(start.T_world_cam) @ res.T_world_cam
+            self._rescale_segment(lam)
+            T_start_cur[:3, 3] *= lam
+            res.T_world_cam = start.T_world_cam @ T_start_cur
+            res.message = (res.message + "; " if res.message else "") + \
+                f"segment rescaled x{lam:.4f} to the camera height before the break"
+        elif sum(r[1] >= start.id for r in self._records) > self.opt.max_pending_frames:
+            self.height.give_up()
+            log.info("frame %d: no camera height after the break; the scene-depth prior stays", res.index)
+
+    def _segment_start(self):
+        return next(kf for kf in reversed(self.map.keyframes) if kf.segment_start)
+
+    def _rescale_segment(self, lam: float) -> None:
+        """Scale the newest segment by ``lam`` about its first keyframe's centre: its keyframes, their points,
+        the frames held relative to them and the loop's motion state."""
+        start = self._segment_start()
+        C = start.T_world_cam[:3, 3].copy()
+        seg = [kf for kf in self.map.keyframes if kf.segment == start.segment]
+        self.map.apply_sim3(lam, np.eye(3), C - lam * C, keyframes=seg)
+        for rec in self._records:
+            if rec[1] >= start.id:
+                rec[2] = rec[2].copy()
+                rec[2][:3, 3] *= lam
+        if self._T_prev is not None:
+            self._T_prev = self._T_prev.copy()
+            self._T_prev[:3, 3] = C + lam * (self._T_prev[:3, 3] - C)
+        self._velocity = self._velocity.copy()
+        self._velocity[:3, 3] *= lam
+        self._last_baseline *= lam
+        if self._median_depth is not None:
+            self._median_depth *= lam
+        log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
 
     def _triangulate_new(self) -> int:
         """Triangulate the newest keyframe's tracks that have no point from the oldest window keyframe on each

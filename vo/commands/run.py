@@ -33,6 +33,7 @@ Ctrl-C stops cleanly (exit 130) keeping everything for the frames done. Bad inpu
 FRONTENDS = ("klt", "orb")
 SOLVERS = ("5pt", "8pt")
 SCALES = ("triangulation", "gt", "depth", "none")
+BACKENDS = ("auto", "window", "none")
 
 
 def add_arguments(parser):
@@ -57,6 +58,15 @@ def add_arguments(parser):
                              "before; across a break of every track, the camera's height above the ground "
                              "plane), gt (ground-truth step lengths), depth (metric, from depth images), "
                              "none (unit steps)")
+    parser.add_argument("--backend", default="auto", choices=BACKENDS,
+                        help="window: keyframe map with sliding-window bundle adjustment (poses written once "
+                             "final, a fixed lag of about the window); none: frame-to-frame (each keyframe pair "
+                             "scaled on its own); auto (default): window for --scale triangulation/depth, none "
+                             "for gt/none")
+    parser.add_argument("--window-size", type=int, default=None, metavar="N",
+                        help="keyframes in the bundle-adjustment window (default: 25)")
+    parser.add_argument("--ba-every", type=int, default=None, metavar="N",
+                        help="bundle-adjust the window after every N keyframes (default: 5)")
     parser.add_argument("--intrinsics", default=None, metavar="CALIB",
                         help="camera intrinsics instead of the sequence's: 'fx,fy,cx,cy[,k1,k2,p1,p2[,k3]]' (pixels) "
                              "or a calibration file (calib.txt, intrinsics.txt, camera.yaml); for folders and "
@@ -85,11 +95,26 @@ def main(args) -> int:
         raise VOError(f"--stride must be at least 1, got {args.stride}")
     if args.align_tracks and args.frontend != "klt":
         raise VOError("--align-tracks needs --frontend klt")
+    window = {}
+    for flag, key, value in (("--window-size", "bundle.window", args.window_size),
+                             ("--ba-every", "bundle.every", args.ba_every)):
+        if value is not None:
+            if value < 1:
+                raise VOError(f"{flag} must be at least 1, got {value}")
+            window[key] = value
+    if args.window_size is not None and args.window_size < 6:
+        raise VOError(f"--window-size must be at least 6 (5 keyframes are the gauge), got {args.window_size}")
+    if args.backend == "window" and args.scale not in ("triangulation", "depth"):
+        raise VOError(f"--backend window needs --scale triangulation or depth (--scale {args.scale} runs frame "
+                      "to frame: --backend none)")
+    if window and args.backend == "none":
+        raise VOError("--window-size and --ba-every need the window backend")
     seq = _open(args.sequence, args.intrinsics)
     for warning in seq.meta.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     out = prepare_output(args.out, seq.name)
-    cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed)
+    cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed,
+                   backend=args.backend, window=window or None)
     if args.align_tracks:
         cfg.frontend_options = {**cfg.frontend_options, "align": True}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
@@ -501,6 +526,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     done = len(poses)
     metrics = _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted)
     metrics["startup_s"] = startup_s
+    if hasattr(vo, "backend_stats"):
+        metrics["backend"] = vo.backend_stats()
     ev = None
     if done >= 3 and has_gt:
         ev = _evaluate(seq, gt[:done], np.array(poses), timestamps[:done], metrics)
@@ -575,6 +602,12 @@ def _warm_up(cfg, progress: bool) -> float:
         notice.cancel()
 
 
+def resolve_backend(cfg) -> str:
+    from vo.pipeline import resolve_backend as rb
+
+    return rb(cfg)
+
+
 def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted) -> dict:
     st = per["status"]
     counts = {
@@ -591,7 +624,7 @@ def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrup
                    "max_iterations": cfg.max_iterations, "refine": cfg.refine, "min_parallax_px": cfg.min_parallax_px,
                    "seed": cfg.seed, "start": start, "max_frames": max_frames,
                    "stride": seq.meta.get("selection", {}).get("stride", 1),
-                   "frontend_options": dict(cfg.frontend_options)},
+                   "frontend_options": dict(cfg.frontend_options), "backend": resolve_backend(cfg)},
         "input": _input_info(seq, done),
         "fps": done / elapsed if elapsed > 0 else 0.0, "elapsed_s": elapsed,
         "counts": counts, "failures": failures, "per_frame": per,
