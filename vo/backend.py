@@ -6,6 +6,11 @@ constant: they fix the gauge, the monocular scale included. Intrinsics are const
 pinhole ``K``). The loss is Cauchy with scale ``loss_px``; after the solve, observations whose
 reprojection error exceeds ``outlier_px`` (or that land behind their camera) are removed from the map and
 the problem is solved once more. Points seen by fewer than two window keyframes stay as they are.
+
+A solve works on a :class:`BundleJob`, a snapshot of the window as arrays, so it can run on another thread
+while the loop goes on (``pyceres.solve`` releases the GIL); :meth:`LocalBundleAdjuster.apply` writes its
+:class:`BundleResult` back, and moves the keyframes and points made since the snapshot by the change of the
+window's newest keyframe. :meth:`LocalBundleAdjuster.run` does all three at once.
 """
 from __future__ import annotations
 
@@ -27,16 +32,18 @@ class BundleOptions:
     only the first pair is held, since it alone defines the unit, see :func:`gauge_size`); ``loss_px``: Cauchy
     scale; ``outlier_px``: reprojection error above which an observation is removed after a solve;
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
-    gets half)."""
+    gets half); ``asynchronous``: the loop solves beside the front end and merges each result when it starts
+    the next solve (so results do not depend on timing)."""
 
     window: int = 25
-    every: int = 5
+    every: int = 3
     fixed: int = 5
     loss_px: float = 1.0
     outlier_px: float = 1.0
     max_iterations: int = 10
     function_tolerance: float = 1e-6
     num_threads: int = 1
+    asynchronous: bool = True  # solve on a worker thread, merged at the next solve (see vo.tracking)
 
 
 @dataclass
@@ -62,23 +69,24 @@ def _T_cam_world(T_world_cam: np.ndarray) -> np.ndarray:
     return T
 
 
+def _errors(K, T_world_cam, X, ki, uv) -> tuple[np.ndarray, np.ndarray]:
+    """(pixel error, depth) of observations ``uv`` of points ``X`` (rows match) by keyframes ``ki``."""
+    Tcw = np.stack([_T_cam_world(T) for T in T_world_cam]) if len(T_world_cam) else np.zeros((0, 4, 4))
+    Xc = np.einsum("nij,nj->ni", Tcw[ki, :3, :3], X) + Tcw[ki, :3, 3]
+    z = Xc[:, 2]
+    px = Xc[:, :2] / np.where(np.abs(z) > 1e-12, z, 1e-12)[:, None] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
+    return np.linalg.norm(px - uv, axis=1), z
+
+
 def reprojection_errors(K, kfs: list[Keyframe], mp: Map, ki, fi, pi) -> tuple[np.ndarray, np.ndarray]:
     """(pixel error, depth in the camera) of observations (keyframe position ``ki``, feature ``fi``, point
-    ``pi``) under the current poses and points."""
+    ``pi``) under the map's current poses and points (inf / -1 where the point does not exist)."""
     X, ok = mp.point_positions(pi)
     err = np.full(len(pi), np.inf)
     z = np.full(len(pi), -1.0)
-    if not ok.any():
-        return err, z
-    Tcw = np.stack([_T_cam_world(kf.T_world_cam) for kf in kfs])
-    k = ki[ok]
-    Xc = np.einsum("nij,nj->ni", Tcw[k, :3, :3], X) + Tcw[k, :3, 3]
-    zz = Xc[:, 2]
-    uv = Xc[:, :2] / np.where(np.abs(zz) > 1e-12, zz, 1e-12)[:, None]
-    px = uv * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
-    obs = _gather_uv(kfs, k, fi[ok])
-    err[ok] = np.linalg.norm(px - obs, axis=1)
-    z[ok] = zz
+    if ok.any():
+        uv = _gather_uv(kfs, ki[ok], fi[ok])
+        err[ok], z[ok] = _errors(K, [kf.T_world_cam for kf in kfs], X, ki[ok], uv)
     return err, z
 
 
@@ -90,12 +98,43 @@ def _gather_uv(kfs, k, f) -> np.ndarray:
     return out
 
 
+def _rms(err) -> float:
+    return float(np.sqrt(np.mean(np.minimum(err, 1e3) ** 2))) if len(err) else float("nan")
+
+
 def gauge_size(window: list[Keyframe], fixed: int) -> int:
     """Keyframes held constant at the start of ``window``: the segment's first pair while the window starts
     at the segment's first keyframe (later keyframes there were never adjusted), else ``fixed``."""
     if window and window[0].segment_start:
         return min(2, len(window))
     return min(int(fixed), len(window))
+
+
+@dataclass
+class BundleJob:
+    """A window as arrays: keyframe ids and poses (the first ``nfix`` held), observations (keyframe position
+    ``ki``, feature index ``fi``, point id ``pi``, pixel ``uv``), the points (``pids`` sorted, ``X``)."""
+
+    kf_ids: np.ndarray
+    T_world_cam: np.ndarray
+    segment: int
+    nfix: int
+    ki: np.ndarray
+    fi: np.ndarray
+    pi: np.ndarray
+    uv: np.ndarray
+    pids: np.ndarray
+    X: np.ndarray
+    next_pid: int  # points with ids from here on were made after the snapshot
+
+
+@dataclass
+class BundleResult:
+    job: BundleJob
+    T_world_cam: np.ndarray
+    X: np.ndarray
+    removed: np.ndarray  # (R, 2): keyframe id, feature index of the observations removed
+    report: BundleReport
 
 
 class LocalBundleAdjuster:
@@ -108,8 +147,96 @@ class LocalBundleAdjuster:
         self.K = np.asarray(K, dtype=np.float64)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self._pc = pycolmap
+        try:  # releases the GIL while it solves (pycolmap's own solve does not)
+            import pyceres
+        except ImportError:
+            pyceres = None
+        self._ceres = pyceres
         self.reports: list[BundleReport] = []
 
+    # -- snapshot, solve, apply ----------------------------------------------------------------------
+    def snapshot(self, mp: Map) -> BundleJob | None:
+        """The newest window of ``mp`` as a job, or None when it has nothing to adjust (reported)."""
+        kfs = mp.window(self.opt.window)
+        nfix = gauge_size(kfs, self.opt.fixed)
+        why = None
+        if len(kfs) <= nfix:
+            why = f"window of {len(kfs)} keyframes: nothing free"
+        else:
+            ki, fi, pi = mp.observations(kfs)
+            u, c = np.unique(pi, return_counts=True)  # points seen by at least two window keyframes
+            keep = np.isin(pi, u[c >= 2])
+            ki, fi, pi = ki[keep], fi[keep], pi[keep]
+            if pi.size == 0:
+                why = "no point seen twice in the window"
+        if why is not None:
+            self._done(BundleReport(message=why), time.perf_counter())
+            return None
+        pids = np.unique(pi)
+        X, _ = mp.point_positions(pids)
+        return BundleJob(np.array([kf.id for kf in kfs]), np.stack([kf.T_world_cam for kf in kfs]),
+                         kfs[-1].segment, nfix, ki, fi, pi, _gather_uv(kfs, ki, fi), pids, X.copy(),
+                         int(mp._next_pid))
+
+    def solve_job(self, job: BundleJob) -> BundleResult:
+        """Solve, remove outlier observations, solve again; touches nothing but its own arrays."""
+        t0 = time.perf_counter()
+        rep = BundleReport(keyframes=len(job.kf_ids))
+        row = np.searchsorted(job.pids, job.pi)
+        err, _ = _errors(self.K, job.T_world_cam, job.X[row], job.ki, job.uv)
+        rep.initial_rms_px = _rms(err)
+        T, X = self._solve(job, np.ones(len(job.pi), dtype=bool), job.T_world_cam, job.X,
+                           self.opt.max_iterations)
+        err, z = _errors(self.K, T, X[row], job.ki, job.uv)
+        bad = (err > self.opt.outlier_px) | (z <= 0)
+        use = ~bad
+        if bad.any():
+            u, c = np.unique(job.pi[use], return_counts=True)
+            use &= np.isin(job.pi, u[c >= 2])
+            if use.any():
+                T, X = self._solve(job, use, T, X, max(1, self.opt.max_iterations // 2))
+                err, _ = _errors(self.K, T, X[row], job.ki, job.uv)
+        rep.removed = int(bad.sum())
+        rep.final_rms_px = _rms(err[use])
+        rep.points, rep.observations = int(np.unique(job.pi[use]).size), int(use.sum())
+        rep.solved = True
+        rep.moved_kf_ids = [int(i) for i in job.kf_ids[job.nfix:]]
+        rep.message = (f"{rep.keyframes} keyframes, {rep.points} points, {rep.observations} observations, "
+                       f"rms {rep.initial_rms_px:.2f} -> {rep.final_rms_px:.2f} px, {rep.removed} removed")
+        removed = np.c_[job.kf_ids[job.ki[bad]], job.fi[bad]] if bad.any() else np.zeros((0, 2), dtype=np.int64)
+        return BundleResult(job, T, X, removed, self._done(rep, t0))
+
+    def apply(self, mp: Map, res: BundleResult) -> None:
+        """Write a solved job back into ``mp``; keyframes of its segment made since the snapshot, and points
+        made since, move with the window's newest keyframe; removed observations go."""
+        job = res.job
+        pos = {int(i): k for k, i in enumerate(job.kf_ids)}
+        newest = int(job.kf_ids[-1])
+        corr = res.T_world_cam[-1] @ np.linalg.inv(job.T_world_cam[-1])
+        for kf in mp.keyframes:
+            k = pos.get(kf.id)
+            if k is not None:
+                if k >= job.nfix:
+                    kf.T_world_cam = res.T_world_cam[k].copy()
+            elif kf.id > newest and kf.segment == job.segment:
+                kf.T_world_cam = corr @ kf.T_world_cam
+        mp.set_points(job.pids, res.X)
+        fresh = mp.point_ids >= job.next_pid
+        if fresh.any():
+            mp.points[fresh] = mp.points[fresh] @ corr[:3, :3].T + corr[:3, 3]
+        for kf_id in np.unique(res.removed[:, 0]) if res.removed.size else []:
+            mp.remove_observations(int(kf_id), res.removed[res.removed[:, 0] == kf_id, 1])
+
+    def run(self, mp: Map) -> BundleReport:
+        """Adjust the newest window of ``mp`` in place (synchronously); the report says what was done."""
+        job = self.snapshot(mp)
+        if job is None:
+            return self.reports[-1]
+        res = self.solve_job(job)
+        self.apply(mp, res)
+        return res.report
+
+    # -- one Ceres solve -----------------------------------------------------------------------------
     def _options(self, iterations: int):
         pc = self._pc
         o = pc.BundleAdjustmentOptions(refine_focal_length=False, refine_principal_point=False,
@@ -123,93 +250,60 @@ class LocalBundleAdjuster:
         so.num_threads = int(self.opt.num_threads)
         return o
 
-    def _solve(self, kfs: list[Keyframe], mp: Map, ki, fi, pi, iterations: int) -> None:
-        """One Ceres solve over observations (ki, fi, pi); writes poses and points back into ``mp``."""
+    def _solve(self, job: BundleJob, use: np.ndarray, T_world_cam, X, iterations: int):
+        """One Ceres solve over the observations ``use`` from poses ``T_world_cam`` and points ``X``;
+        returns the new (poses, points) (held poses and unobserved points unchanged)."""
         pc = self._pc
         rec = pc.Reconstruction()
         K = self.K
         cam = pc.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
                         params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]], camera_id=1)
         rec.add_camera_with_trivial_rig(cam)
-        local = {}  # (kf position) -> its observation rows, in Point2D order
-        for k, kf in enumerate(kfs):
-            rows = np.flatnonzero(ki == k)
-            local[k] = rows
-            pts = pc.Point2DList([pc.Point2D(u) for u in kf.uv[fi[rows]]])
-            im = pc.Image(name=str(kf.id), points2D=pts, camera_id=1, image_id=k + 1)
-            T = _T_cam_world(kf.T_world_cam)
-            rec.add_image_with_trivial_frame(im, pc.Rigid3d(pc.Rotation3d(T[:3, :3]), T[:3, 3]))
+        ki, pi, uv = job.ki[use], job.pi[use], job.uv[use]
         pos_in_image = np.empty(len(pi), dtype=np.int64)
-        for k, rows in local.items():
+        for k in range(len(job.kf_ids)):
+            rows = np.flatnonzero(ki == k)
             pos_in_image[rows] = np.arange(rows.size)
+            im = pc.Image(name=str(int(job.kf_ids[k])), points2D=pc.Point2DList([pc.Point2D(u) for u in uv[rows]]),
+                          camera_id=1, image_id=k + 1)
+            T = _T_cam_world(T_world_cam[k])
+            rec.add_image_with_trivial_frame(im, pc.Rigid3d(pc.Rotation3d(T[:3, :3]), T[:3, 3]))
         order = np.argsort(pi, kind="stable")
         upid, start = np.unique(pi[order], return_index=True)
         ends = np.r_[start[1:], order.size]
-        X, _ = mp.point_positions(upid)
+        rows_X = np.searchsorted(job.pids, upid)
         colmap_ids = np.empty(upid.size, dtype=np.int64)
         TE = pc.TrackElement
         for j in range(upid.size):
             rr = order[start[j]:ends[j]]
-            colmap_ids[j] = rec.add_point3D(X[j], pc.Track([TE(int(ki[r]) + 1, int(pos_in_image[r])) for r in rr]))
+            colmap_ids[j] = rec.add_point3D(X[rows_X[j]], pc.Track([TE(int(ki[r]) + 1, int(pos_in_image[r]))
+                                                                    for r in rr]))
         cfg = pc.BundleAdjustmentConfig()
-        for k in range(len(kfs)):
+        for k in range(len(job.kf_ids)):
             cfg.add_image(k + 1)
-        nfix = gauge_size(kfs, self.opt.fixed)
-        for k in range(nfix):
+        for k in range(job.nfix):
             cfg.set_constant_rig_from_world_pose(rec.image(k + 1).frame_id)
         cfg.set_constant_cam_intrinsics(1)
-        pc.create_default_bundle_adjuster(self._options(iterations), cfg, rec).solve()
-        for k, kf in enumerate(kfs):
-            if k < nfix:
-                continue
-            M = rec.image(k + 1).cam_from_world().matrix()
-            T = np.eye(4)
-            T[:3, :4] = M
-            kf.T_world_cam = _T_cam_world(T)
-        Xn = np.stack([rec.point3D(int(c)).xyz for c in colmap_ids]) if upid.size else np.zeros((0, 3))
-        mp.set_points(upid, Xn)
-
-    def run(self, mp: Map) -> BundleReport:
-        """Adjust the newest window of ``mp`` in place; the report says what was done."""
-        t0 = time.perf_counter()
-        rep = BundleReport()
-        kfs = mp.window(self.opt.window)
-        nfix = gauge_size(kfs, self.opt.fixed)
-        if len(kfs) <= nfix:
-            rep.message = f"window of {len(kfs)} keyframes: nothing free"
-            return self._done(rep, t0)
-        ki, fi, pi = mp.observations(kfs)
-        # points seen by at least two window keyframes
-        u, c = np.unique(pi, return_counts=True)
-        keep = np.isin(pi, u[c >= 2])
-        ki, fi, pi = ki[keep], fi[keep], pi[keep]
-        if pi.size == 0:
-            rep.message = "no point seen twice in the window"
-            return self._done(rep, t0)
-        err, _ = reprojection_errors(self.K, kfs, mp, ki, fi, pi)
-        rep.initial_rms_px = float(np.sqrt(np.mean(np.minimum(err, 1e3) ** 2)))
-        self._solve(kfs, mp, ki, fi, pi, self.opt.max_iterations)
-        err, z = reprojection_errors(self.K, kfs, mp, ki, fi, pi)
-        bad = (err > self.opt.outlier_px) | (z <= 0)
-        if bad.any():
-            for k in np.unique(ki[bad]):
-                sel = bad & (ki == k)
-                mp.remove_observations(kfs[k].id, fi[sel])
-            rep.removed = int(bad.sum())
-            ki, fi, pi = mp.observations(kfs)
-            u, c = np.unique(pi, return_counts=True)
-            keep = np.isin(pi, u[c >= 2])
-            ki, fi, pi = ki[keep], fi[keep], pi[keep]
-            if pi.size:
-                self._solve(kfs, mp, ki, fi, pi, max(1, self.opt.max_iterations // 2))
-                err, _ = reprojection_errors(self.K, kfs, mp, ki, fi, pi)
-        rep.final_rms_px = float(np.sqrt(np.mean(np.minimum(err, 1e3) ** 2))) if err.size else float("nan")
-        rep.keyframes, rep.points, rep.observations = len(kfs), int(np.unique(pi).size), int(pi.size)
-        rep.solved = True
-        rep.moved_kf_ids = [kf.id for kf in kfs[nfix:]]
-        rep.message = (f"{rep.keyframes} keyframes, {rep.points} points, {rep.observations} observations, "
-                       f"rms {rep.initial_rms_px:.2f} -> {rep.final_rms_px:.2f} px, {rep.removed} removed")
-        return self._done(rep, t0)
+        opts = self._options(iterations)
+        if self._ceres is not None:
+            ba = pc.create_default_ceres_bundle_adjuster(opts, cfg, rec)
+            so = self._ceres.SolverOptions()
+            so.max_num_iterations = int(iterations)
+            so.function_tolerance = float(self.opt.function_tolerance)
+            so.num_threads = int(self.opt.num_threads)
+            so.linear_solver_type = self._ceres.LinearSolverType.DENSE_SCHUR
+            self._ceres.solve(so, ba.problem, self._ceres.SolverSummary())
+        else:
+            pc.create_default_bundle_adjuster(opts, cfg, rec).solve()
+        T_new = np.array(T_world_cam, dtype=np.float64, copy=True)
+        for k in range(job.nfix, len(job.kf_ids)):
+            M = np.eye(4)
+            M[:3, :4] = rec.image(k + 1).cam_from_world().matrix()
+            T_new[k] = _T_cam_world(M)
+        X_new = np.array(X, dtype=np.float64, copy=True)
+        if upid.size:
+            X_new[rows_X] = np.stack([rec.point3D(int(c)).xyz for c in colmap_ids])
+        return T_new, X_new
 
     def _done(self, rep: BundleReport, t0: float) -> BundleReport:
         rep.time_s = time.perf_counter() - t0

@@ -44,9 +44,9 @@ class KeyframePolicy:
     ``min_tracked_ratio`` of the keyframe's, or ``max_gap`` frames passed since the keyframe."""
 
     min_flow_px: float = 2.0
-    flow_px: float = 10.0
-    min_tracked_ratio: float = 0.8
-    max_gap: int = 8
+    flow_px: float = 40.0
+    min_tracked_ratio: float = 0.6
+    max_gap: int = 20
 
 
 @dataclass
@@ -139,7 +139,11 @@ class WindowedVO:
         self._last_baseline = 1.0
         self._kf_depth = None
         self._records: deque = deque()  # [FrameResult, keyframe id, T_kf_cur, matches or None] in order
-        self.ba_times: list[float] = []
+        self.ba_wait_s: list[float] = []  # time the loop waited for a solve in flight
+        self._job = None  # Future of the solve in flight
+        self._job_first_free = 0
+        self._job_frame = -1
+        self._pool = None
 
     def backend_stats(self) -> dict:
         """Bundle-adjustment cost of the run so far: calls, keyframes, ms per call (median, p95, max) and per
@@ -154,6 +158,8 @@ class WindowedVO:
                 "ba_ms_max": round(float(t.max()), 2) if t.size else None,
                 "ba_ms_per_keyframe": round(float(t.sum()) / max(self._kf_count, 1), 2),
                 "observations_removed": int(sum(r.removed for r in reps)),
+                "asynchronous": bool(self.opt.bundle.asynchronous),
+                "wait_ms_total": round(1e3 * float(sum(self.ba_wait_s)), 2),
                 "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
 
     # -- fixed lag -----------------------------------------------------------------------------------
@@ -165,10 +171,56 @@ class WindowedVO:
         if not win:
             return 0
         f = gauge_size(win, self.opt.bundle.fixed)
-        return win[f].id if len(win) > f else win[-1].id + 1
+        movable = win[f].id if len(win) > f else win[-1].id + 1
+        if self._job is not None:  # a solve in flight may still move its free keyframes
+            movable = min(movable, self._job_first_free)
+        return movable
+
+    # -- the backend ---------------------------------------------------------------------------------
+    def _bundle_adjust(self, frame: int) -> None:
+        """Merge the solve in flight (if any), then solve the window: on the worker thread when
+        ``bundle.asynchronous`` (merged at the next call, so results do not depend on timing), else now."""
+        self._merge_job()
+        job = self.backend.snapshot(self.map)
+        if job is None:
+            return
+        if not self.opt.bundle.asynchronous:
+            res = self.backend.solve_job(job)
+            self.backend.apply(self.map, res)
+            log.info("frame %d: bundle adjustment: %s", frame, res.report.message)
+            return
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo-bundle")
+        self._job = self._pool.submit(self.backend.solve_job, job)
+        self._job_first_free = int(job.kf_ids[job.nfix])
+        self._job_frame = frame
+
+    def _merge_job(self) -> None:
+        if self._job is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            res = self._job.result()
+        except Exception as exc:  # a failed solve leaves the map as it was
+            log.warning("bundle adjustment started at frame %d failed: %s", self._job_frame, exc)
+            res = None
+        self._job = None
+        self.ba_wait_s.append(time.perf_counter() - t0)
+        if res is not None:
+            self.backend.apply(self.map, res)
+            log.info("frame %d: bundle adjustment: %s", self._job_frame, res.report.message)
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Frames whose poses are final, oldest first; ``final``: all frames still held, as they are now."""
+        if final:
+            self._merge_job()
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
+            if self._initialised and self._kf_count % max(1, int(self.opt.bundle.every)) != 0:
+                self.backend.run(self.map)  # the newest keyframes get their solve
         limit = float("inf") if final else self._movable_from()
         win = self.map.window(self.opt.bundle.window)
         if not final and win and (not self._initialised or self.height.pending):
@@ -469,11 +521,8 @@ class WindowedVO:
         self._kf_count += 1
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
-            rep = self.backend.run(self.map)
-            self.ba_times.append(rep.time_s)
-            if rep.solved:
-                log.info("frame %d: bundle adjustment: %s", res.index, rep.message)
-                res.T_world_cam = new.T_world_cam.copy()
+            self._bundle_adjust(res.index)
+            res.T_world_cam = new.T_world_cam.copy()
         if not self.height.pending:
             self.height.observe(new.T_world_cam, self.map.points)
         pts = new.pid[new.pid >= 0]

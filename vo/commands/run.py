@@ -66,7 +66,7 @@ def add_arguments(parser):
     parser.add_argument("--window-size", type=int, default=None, metavar="N",
                         help="keyframes in the bundle-adjustment window (default: 25)")
     parser.add_argument("--ba-every", type=int, default=None, metavar="N",
-                        help="bundle-adjust the window after every N keyframes (default: 5)")
+                        help="bundle-adjust the window after every N keyframes (default: 3)")
     parser.add_argument("--intrinsics", default=None, metavar="CALIB",
                         help="camera intrinsics instead of the sequence's: 'fx,fy,cx,cy[,k1,k2,p1,p2[,k3]]' (pixels) "
                              "or a calibration file (calib.txt, intrinsics.txt, camera.yaml); for folders and "
