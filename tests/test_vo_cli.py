@@ -128,6 +128,21 @@ def test_align_tracks_with_orb_is_exit_2(small, tmp_path, capsys):
     assert "--align-tracks" in line
 
 
+def test_threshold_reaches_ransac_and_is_recorded_in_the_metrics(small, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "o"
+    assert main(["run", str(small), "--out", str(out), "-q", "--no-rerun", "--max-frames", "6",
+                 "--threshold", "2.5"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["config"]["threshold_px"] == 2.5
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan"])
+def test_a_non_positive_threshold_is_exit_2(small, tmp_path, capsys, value):
+    line = _bad(capsys, ["run", str(small), "--out", str(tmp_path / "o"), "-q", "--threshold", value])
+    assert "--threshold" in line
+
+
 def test_quiet_run_prints_nothing(small, tmp_path, capsys):
     assert main(["run", str(small), "--out", str(tmp_path / "o"), "-q", "--no-rerun", "--max-frames", "4"]) == 0
     captured = capsys.readouterr()

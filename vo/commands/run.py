@@ -11,7 +11,7 @@ the run goes; calibration from --intrinsics or a clip.txt / intrinsics.txt / cam
 Without SEQUENCE the default synthetic sequence is rendered once (cached under datasets/synthetic/) and used.
 
 Per frame: features (--frontend) -> matches to the last keyframe -> essential matrix and pose by our RANSAC
-(--solver, Sampson distance, threshold 1 px, PROSAC ordered by match quality) -> scale (--scale) ->
+(--solver, Sampson distance, --threshold 1 px, PROSAC ordered by match quality) -> scale (--scale) ->
 T_world_cam. Every input frame gets one pose, in order; frames that cannot be estimated are logged as
 degraded (low parallax: keyframe kept, the frame posed against it; pure rotation: rotation, plus E's
 translation direction at the scale mode's length; failure: previous motion repeated).
@@ -51,6 +51,8 @@ def add_arguments(parser):
                              "10-20 ms more per frame (off by default)")
     parser.add_argument("--solver", default="5pt", choices=SOLVERS,
                         help="minimal solver inside RANSAC: 5pt (five-point essential matrix, default) or 8pt")
+    parser.add_argument("--threshold", type=float, default=1.0, metavar="PX",
+                        help="RANSAC inlier threshold in pixels (Sampson distance) (default: 1)")
     parser.add_argument("--scale", default="triangulation", choices=SCALES,
                         help="translation scale: triangulation (default; relative, the first keyframe pair "
                              "is the unit, each next pair is scaled to fit the points its tracks triangulated "
@@ -83,13 +85,16 @@ def main(args) -> int:
         raise VOError(f"--start must be >= 0, got {args.start}")
     if args.stride < 1:
         raise VOError(f"--stride must be at least 1, got {args.stride}")
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        raise VOError(f"--threshold must be a positive number of pixels, got {args.threshold}")
     if args.align_tracks and args.frontend != "klt":
         raise VOError("--align-tracks needs --frontend klt")
     seq = _open(args.sequence, args.intrinsics)
     for warning in seq.meta.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     out = prepare_output(args.out, seq.name)
-    cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed)
+    cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed,
+                   threshold=args.threshold)
     if args.align_tracks:
         cfg.frontend_options = {**cfg.frontend_options, "align": True}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
