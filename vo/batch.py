@@ -836,7 +836,8 @@ def run_batch(plan: Plan, out, *, workers=None, ray=None, resume=False, timeout=
                                      "not_done": len(runs) - len(ordered), "interrupted": interrupted})
         except OSError:
             pass
-    print(f"vo batch: {n_ok} ok, {n_failed} failed" + (f" ({skipped} complete from before, not rerun)" if skipped else "")
+    print(f"vo batch: {n_ok} ok, {n_failed} failed"
+          + (f" ({skipped} complete from before, not rerun)" if skipped else "")
           + (f", {len(runs) - len(ordered)} not done (interrupted; --resume finishes them)" if interrupted else "")
           + f" in {_dur(wall)}; summary in {out / 'summary.md'}", file=stream, flush=True)
     if interrupted:

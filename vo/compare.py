@@ -87,7 +87,7 @@ def compare(paths, out=None, metric: str = "ate_sim3_m", stream=None) -> int:
     seqs = list(dict.fromkeys(r["sequence"] for r in rows))
     agg = aggregate(rows, group_key="group")
     lines = [f"# vo compare: {', '.join(str(p) for p in paths)}", ""]
-    lines += [f"## Per group (over sequences and seeds; mean / median / worst of the ok runs)", ""]
+    lines += ["## Per group (over sequences and seeds; mean / median / worst of the ok runs)", ""]
 
     def mmw(a, c):
         v = [a[f"{c}_mean"], a[f"{c}_median"], a[f"{c}_worst"]]
