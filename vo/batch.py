@@ -764,8 +764,9 @@ def run_batch(plan: Plan, out, *, workers=None, ray=None, resume=False, timeout=
                       "another folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        _write_json(out / PLAN, {**plan.to_json(), "runs": [
-            {"run_dir": os.path.relpath(r.out, out), "command": ["python", "-m", "vo", *r.args]} for r in runs]})
+        probe = out / ".vo-batch-write-test"
+        probe.write_text("ok")
+        probe.unlink()
     except OSError as exc:
         raise VOError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     rows: dict[int, dict] = {}
@@ -786,6 +787,12 @@ def run_batch(plan: Plan, out, *, workers=None, ray=None, resume=False, timeout=
         except Exception:
             pass
         ex = LocalExecutor(workers or _cores(), timeout)
+    try:  # written once the executor is there: a batch that could not start leaves no plan behind
+        _write_json(out / PLAN, {**plan.to_json(), "runs": [
+            {"run_dir": os.path.relpath(r.out, out), "command": ["python", "-m", "vo", *r.args]} for r in runs]})
+    except OSError as exc:
+        ex.shutdown()
+        raise VOError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     n_set = len(runs) // (len(plan.sequences) * len(plan.seeds))
     print(f"vo batch: {len(runs)} runs ({_n(len(plan.sequences), 'sequence')} x {_n(n_set, 'setting')} x "
           f"{_n(len(plan.seeds), 'seed')})"
@@ -847,8 +854,13 @@ def run_batch(plan: Plan, out, *, workers=None, ray=None, resume=False, timeout=
 
 def _finish(r: Run, res: dict, out: Path, rows: dict, bar: Progress) -> None:
     """Record one finished run: its files (from a Ray worker), its batch_run.json, its row, the bar."""
-    if res["status"] == "interrupted":
-        return  # not a result: --resume runs it again
+    if res["status"] == "interrupted":  # not a result: --resume runs it again
+        try:
+            if r.out.is_dir():
+                _write_json(r.out / RECORD, {"status": "interrupted", "args": r.identity})
+        except OSError:
+            pass
+        return
     if res.get("files"):
         try:
             _save_files(r, res.pop("files"))
