@@ -151,6 +151,8 @@ class LocalBundleAdjuster:
             import pyceres
         except ImportError:
             pyceres = None
+        if not hasattr(pycolmap, "create_default_ceres_bundle_adjuster"):
+            pyceres = None
         self._ceres = pyceres
         self.reports: list[BundleReport] = []
 
