@@ -271,7 +271,7 @@ def test_a_plan_file_and_the_dry_run_give_the_cross_product(tmp_path, capsys):
     assert len(cmds) == 3 * 2 * 2 * 2
     assert f"{tmp_path}/kitti/00 --out {tmp_path}/o/00/frontend-klt_threshold-0.5_align-tracks-off_seed0 " \
            f"--seed 0 -q --no-rerun --frontend klt --threshold 0.5" in cmds[0]
-    assert all("--align-tracks" not in c for c in cmds)
+    assert all(c.endswith("--no-align-tracks") for c in cmds)  # off: the flag that is on by default
     assert sum("/elsewhere/seq --out" in c for c in cmds) == 8  # kept: its runs will fail and say why
     # --set on the command line overrides the plan's key
     assert main(["batch", str(plan), "--out", str(tmp_path / "o"), "--dry-run", "--set", "frontend=orb",

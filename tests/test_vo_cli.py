@@ -112,14 +112,15 @@ def test_run_writes_every_output(small, tmp_path, capsys):
     assert report.ok, report.summary()
 
 
-def test_align_tracks_runs_and_is_recorded_in_the_metrics(small, tmp_path, capsys):
+@pytest.mark.parametrize("flag, align", [([], True), (["--align-tracks"], True), (["--no-align-tracks"], False)])
+def test_aligned_tracks_are_the_default_and_recorded_in_the_metrics(small, tmp_path, flag, align):
     import json
 
     out = tmp_path / "o"
     assert main(["run", str(small), "--out", str(out), "-q", "--no-rerun", "--start", "25", "--max-frames", "10",
-                 "--align-tracks"]) == 0
+                 *flag]) == 0
     m = json.loads((out / "metrics.json").read_text())
-    assert m["config"]["frontend_options"] == {"align": True}
+    assert m["config"]["frontend_options"] == {"align": align}
     assert m["counts"]["failed"] == 0 and m["frames"] == 10
 
 

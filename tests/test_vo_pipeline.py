@@ -211,14 +211,15 @@ def test_ctrl_c_keeps_the_frames_done(drive_seq, tmp_path):
     assert m["interrupted"] and m["frames"] == 12 and "evaluation" in m
 
 
-def test_frames_before_the_first_pair_are_posed_once_it_is_found(drive_seq, tmp_path):
+@pytest.mark.parametrize("backend, note", [("none", "after the first pair"), ("window", "on the first pair's map")])
+def test_frames_before_the_first_pair_are_posed_once_it_is_found(drive_seq, tmp_path, backend, note):
     from vo.trajectory import read_tum
 
-    s = _run(drive_seq, tmp_path, scale="triangulation")
+    s = _run(drive_seq, tmp_path, scale="triangulation", backend=backend)
     st = s.metrics["per_frame"]["status"]
     k = st.index("ok")  # the first pair: frames 1 .. k-1 had too little parallax before it
     assert k >= 4 and all(x == "low_parallax" for x in st[1:k])
-    revised = [f for f in s.metrics["failures"] if f["frame"] < k and "after the first pair" in f["message"]]
+    revised = [f for f in s.metrics["failures"] if f["frame"] < k and note in f["message"]]
     assert len(revised) == k - 1
     tum = read_tum(tmp_path / "trajectory_tum.txt")
     np.testing.assert_allclose(tum.timestamps, drive_seq.timestamps, atol=1e-6)  # still in order
@@ -425,24 +426,38 @@ def turn_in_place(tmp_path_factory):
     return vo.io.open_sequence(out)
 
 
-def test_scale_across_a_turn_in_place_is_corrected_by_the_camera_height(turn_in_place, tmp_path):
+# per backend: the options that turn the height correction off / make it give up, and its message
+TURN = {"none": ({"height_correction": False}, {"max_pending_frames": 4}, "scale corrected", "on the next pair's map"),
+        "window": ({"window": {"height.enabled": False}}, {"window": {"max_pending_frames": 4}}, "rescaled",
+                   "on the next pair's map")}
+
+
+def _corrections(s, note):
+    """Frames whose message says their scale was corrected, or the window's recorded corrections."""
+    return [f for f in s.metrics["failures"] if note in f["message"]] + \
+        s.metrics.get("backend", {}).get("height_corrections", [])
+
+
+@pytest.mark.parametrize("backend", TURN)
+def test_scale_across_a_turn_in_place_is_corrected_by_the_camera_height(turn_in_place, tmp_path, backend):
     from vo.trajectory import read_tum
 
-    prior = _run(turn_in_place, tmp_path / "prior", height_correction=False)
-    s = _run(turn_in_place, tmp_path / "height")
-    corrected = [f for f in s.metrics["failures"] if "scale corrected" in f["message"]]
-    assert corrected, "the break after the turn was not corrected"
+    off, _, note, _ = TURN[backend]
+    prior = _run(turn_in_place, tmp_path / "prior", backend=backend, **off)
+    s = _run(turn_in_place, tmp_path / "height", backend=backend)
+    assert _corrections(s, note), "the break after the turn was not corrected"
     # the frames after the break wait for the correction but still come out in order, one per frame
     tum = read_tum(tmp_path / "height" / "trajectory_tum.txt")
     np.testing.assert_allclose(tum.timestamps, turn_in_place.timestamps, atol=1e-6)
     assert _ate(s) < 0.5 * _ate(prior)
 
 
-def test_frames_moving_off_after_a_turn_in_place_are_posed_on_the_next_map(turn_in_place, tmp_path):
+@pytest.mark.parametrize("backend", TURN)
+def test_frames_moving_off_after_a_turn_in_place_are_posed_on_the_next_map(turn_in_place, tmp_path, backend):
     from vo.trajectory import read_tum
 
-    s = _run(turn_in_place, tmp_path)
-    revised = [f for f in s.metrics["failures"] if "on the next pair's map" in f["message"]]
+    s = _run(turn_in_place, tmp_path, backend=backend)
+    revised = [f for f in s.metrics["failures"] if TURN[backend][3] in f["message"] and f["frame"] > 20]
     assert revised, "no frame after the break waited for the next pair's map"
     # the camera starts to walk again with every old track lost: no frame may stay put while it moves
     p = read_tum(tmp_path / "trajectory_tum.txt").poses[:, :3, 3]
@@ -452,16 +467,20 @@ def test_frames_moving_off_after_a_turn_in_place_are_posed_on_the_next_map(turn_
     assert not np.any(moved & still), np.flatnonzero(moved & still) + 1
 
 
-def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_path):
+@pytest.mark.parametrize("backend", TURN)
+def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_path, backend):
     from vo.trajectory import read_tum
 
-    prior = _run(turn_in_place, tmp_path / "prior", height_correction=False, max_pending_frames=4)
-    s = _run(turn_in_place, tmp_path / "short", max_pending_frames=4)  # the new map needs more frames
-    assert not [f for f in s.metrics["failures"] if "scale corrected" in f["message"]]
+    off, short, note, _ = TURN[backend]
+    prior = _run(turn_in_place, tmp_path / "prior", backend=backend, **{**short, **off} if backend == "none"
+                 else {"window": {**off["window"], **short["window"]}})
+    s = _run(turn_in_place, tmp_path / "short", backend=backend, **short)  # the new map needs more frames
+    assert not _corrections(s, note)
     a = read_tum(tmp_path / "prior" / "trajectory_tum.txt")
     b = read_tum(tmp_path / "short" / "trajectory_tum.txt")
     np.testing.assert_allclose(b.timestamps, turn_in_place.timestamps, atol=1e-6)
     np.testing.assert_allclose(b.poses, a.poses, atol=1e-9)
+    assert prior.metrics["counts"] == s.metrics["counts"]
 
 
 def test_warm_up_runs_every_compiled_path_of_the_loop(monkeypatch):
@@ -475,7 +494,7 @@ def test_warm_up_runs_every_compiled_path_of_the_loop(monkeypatch):
     fit, align = tv._fit_rotation, pa.PatchAligner.align
     monkeypatch.setattr(tv, "_fit_rotation", lambda *a, **k: called.append("rotation") or fit(*a, **k))
     monkeypatch.setattr(pa.PatchAligner, "align", lambda *a, **k: called.append("align") or align(*a, **k))
-    warm_up(VOConfig())
+    warm_up(VOConfig(frontend_options={"align": False}))
     assert called == ["rotation"]
-    warm_up(VOConfig(frontend_options={"align": True}))
+    warm_up(VOConfig())  # tracks are aligned by default
     assert called == ["rotation", "rotation", "align"]

@@ -32,7 +32,8 @@ class BundleOptions:
     only the first pair is held, since it alone defines the unit, see :func:`gauge_size`); ``loss_px``: Cauchy
     scale; ``outlier_px``: reprojection error above which an observation is removed after a solve;
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
-    gets half); ``asynchronous``: the loop solves beside the front end and merges each result when it starts
+    gets half, and only when more than ``resolve_share`` of the observations were removed); ``min_track``:
+    window observations a point needs to take part; ``asynchronous``: the loop solves beside the front end and merges each result when it starts
     the next solve (so results do not depend on timing)."""
 
     window: int = 25
@@ -43,7 +44,9 @@ class BundleOptions:
     max_iterations: int = 10
     function_tolerance: float = 1e-6
     num_threads: int = 1
-    asynchronous: bool = True  # solve on a worker thread, merged at the next solve (see vo.tracking)
+    asynchronous: bool = False  # solve on a worker thread, merged at the next solve (see vo.tracking)
+    min_track: int = 2  # window observations a point needs to take part
+    resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
 
 
 @dataclass
@@ -166,11 +169,11 @@ class LocalBundleAdjuster:
             why = f"window of {len(kfs)} keyframes: nothing free"
         else:
             ki, fi, pi = mp.observations(kfs)
-            u, c = np.unique(pi, return_counts=True)  # points seen by at least two window keyframes
-            keep = np.isin(pi, u[c >= 2])
+            u, c = np.unique(pi, return_counts=True)  # points seen by at least min_track window keyframes
+            keep = np.isin(pi, u[c >= max(2, int(self.opt.min_track))])
             ki, fi, pi = ki[keep], fi[keep], pi[keep]
             if pi.size == 0:
-                why = "no point seen twice in the window"
+                why = "no point seen often enough in the window"
         if why is not None:
             self._done(BundleReport(message=why), time.perf_counter())
             return None
@@ -195,7 +198,7 @@ class LocalBundleAdjuster:
         if bad.any():
             u, c = np.unique(job.pi[use], return_counts=True)
             use &= np.isin(job.pi, u[c >= 2])
-            if use.any():
+            if use.any() and bad.sum() > self.opt.resolve_share * bad.size:
                 T, X = self._solve(job, use, T, X, max(1, self.opt.max_iterations // 2))
                 err, _ = _errors(self.K, T, X[row], job.ki, job.uv)
         rep.removed = int(bad.sum())

@@ -160,13 +160,14 @@ def check_settings(settings: dict[str, list[str]]) -> dict[str, list[str]]:
 
 
 def _option_args(name: str, value: str, action) -> list[str]:
-    """The `vo run` arguments for one key=value (flags: on -> --flag, off -> nothing)."""
+    """The `vo run` arguments for one key=value (flags: on -> --flag, off -> nothing, or --no-flag for a
+    flag that is on by default)."""
     if _is_flag(action):
         v = value.lower()
         if v in ON:
             return [f"--{name}"]
         if v in OFF:
-            return []
+            return [f"--no-{name}"] if f"--no-{name}" in action.option_strings else []
         raise VOError(f"--{name} is a flag: its values are on or off, got {value!r}")
     return [f"--{name}", value]
 

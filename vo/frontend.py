@@ -3,9 +3,10 @@
 Two front ends share one interface (:class:`Frontend`):
 
 - ``"klt"`` (default): FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
-  pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain; optionally
-  (``align=True``) each track is then re-aligned to the patch it was detected on (:mod:`vo.patch_align`),
-  which removes LK's frame-to-frame drift and drops tracks that no longer look like their corner;
+  pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain; each track
+  is then re-aligned to the patch it was detected on (:mod:`vo.patch_align`, ``align=False`` turns it off),
+  which removes LK's frame-to-frame drift (which a bundle adjustment over long tracks would fit) and drops
+  tracks that no longer look like their corner;
 - ``"orb"``: ORB keypoints matched to the keyframe's with a Hamming brute-force matcher, Lowe's ratio test
   and a mutual (cross) check.
 
@@ -165,7 +166,7 @@ class KLTFrontend(Frontend):
 
     ``max_features`` is the target number of tracks; corners are re-detected (filling empty buckets only)
     when fewer than ``min_tracks`` survive. ``fb_threshold`` (px) bounds the forward-backward error.
-    ``align``: after each LK step, refine every track against its first patch (affine warp, gain and bias,
+    ``align`` (default): after each LK step, refine every track against its first patch (affine warp, gain and bias,
     :class:`vo.patch_align.PatchAligner` with ``align_options``) and drop those that fail.
     """
 
@@ -174,7 +175,7 @@ class KLTFrontend(Frontend):
     def __init__(self, K, image_size, dist=None, *, detector: str = "fast", max_features: int = 1200,
                  min_tracks: int | None = None, grid: tuple[int, int] | None = None, fast_threshold: int = 20,
                  min_distance: float = 8.0, win_size: int = 11, max_level: int = 3, lk_iterations: int = 10,
-                 fb_threshold: float = 1.0, fb_max_level: int = 0, border: int = 8, align: bool = False,
+                 fb_threshold: float = 1.0, fb_max_level: int = 0, border: int = 8, align: bool = True,
                  align_options: dict | None = None):
         if detector not in ("fast", "gftt"):
             raise ValueError(f"detector must be 'fast' or 'gftt', got {detector!r}")

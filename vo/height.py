@@ -18,10 +18,11 @@ from vo.ground import ground_plane, height_along
 
 @dataclass
 class HeightOptions:
-    """``min_points``: map points (in front of the keyframe) needed to look for the floor; ``min_inliers``:
+    """``enabled``: correct breaks at all; ``min_points``: map points (in front of the keyframe) needed to look for the floor; ``min_inliers``:
     floor points for one height; ``samples``: agreeing heights on each side of the break; ``max_spread``:
     agreement, median |h - median| / median; ``references``: heights remembered before a break."""
 
+    enabled: bool = True
     min_points: int = 200
     min_inliers: int = 40
     samples: int = 3
@@ -81,6 +82,8 @@ class HeightPrior:
         """The map broke: use the remembered heights as the reference if they agree; True when a correction
         will be attempted."""
         self._new = []
+        if not self.opt.enabled:
+            return False
         ref = self._ref[-self.opt.references:]
         self._ref = []
         hs = [h for h, _ in ref]

@@ -280,7 +280,7 @@ def warm_up(cfg: VOConfig) -> float:
                 estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, rng)
             except Exception as exc:  # the real run will report problems frame by frame
                 log.warning("estimator warm-up failed: %s", exc)
-    if cfg.frontend == "klt" and cfg.frontend_options.get("align"):
+    if cfg.frontend == "klt" and cfg.frontend_options.get("align", True):
         from vo.patch_align import PatchAligner
 
         img = rng.uniform(0, 255, (64, 64)).astype(np.float32)

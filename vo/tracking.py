@@ -135,6 +135,8 @@ class WindowedVO:
         self._kf_count = 0
         self._kf_tracked = 0  # map points tracked when the keyframe was made
         self._kf_features = 0  # front-end tracks alive at the keyframe
+        self._wait_for_map = None  # matches of this frame, to pose it again on the next pair's map
+        self.height_corrections: list[dict] = []  # breaks rescaled to the camera height (vo.height)
         self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
         self._last_baseline = 1.0
         self._kf_depth = None
@@ -159,6 +161,8 @@ class WindowedVO:
                 "ba_ms_per_keyframe": round(float(t.sum()) / max(self._kf_count, 1), 2),
                 "observations_removed": int(sum(r.removed for r in reps)),
                 "asynchronous": bool(self.opt.bundle.asynchronous),
+                "segments": int(self.map.last.segment + 1) if self.map.last is not None else 0,
+                "height_corrections": list(self.height_corrections),
                 "wait_ms_total": round(1e3 * float(sum(self.ba_wait_s)), 2),
                 "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
 
@@ -227,6 +231,12 @@ class WindowedVO:
             # frames of a segment without its first pair, or waiting for its height correction, wait too
             start = next(kf for kf in reversed(self.map.keyframes) if kf.segment_start)
             limit = min(limit, start.id)
+        waiting = [r for r in self._records if r[3] is not None]
+        if waiting and not final:
+            if len(self._records) - self._records.index(waiting[0]) > self.opt.max_pending_frames:
+                waiting[0][3] = None  # waited too long: keeps its pose
+            else:
+                limit = min(limit, waiting[0][1])
         out = []
         while self._records and self._records[0][1] < limit:
             res, kf_id, T_kf_cur, _ = self._records.popleft()
@@ -288,7 +298,11 @@ class WindowedVO:
         if self._T_prev is not None:
             self._velocity = _inv(self._T_prev) @ res.T_world_cam
         self._T_prev = res.T_world_cam
-        self._record(res, m if (not self._initialised and res.status == "low_parallax") else None)
+        if not self._initialised and res.status == "low_parallax":
+            m = m
+        else:
+            m, self._wait_for_map = self._wait_for_map, None
+        self._record(res, m)
         res.time_s = time.perf_counter() - t0
         if res.status == "failed":
             log.warning("frame %d: %s", res.index, res.message)
@@ -393,10 +407,11 @@ class WindowedVO:
         # frames that waited for this pair: posed on its map, still relative to the first keyframe
         for rec in self._records:
             if rec[1] == kf.id and rec[3] is not None:
-                T = self._map_pose(rec[3], None, kf.T_world_cam, kf)
+                T = self._map_pose(rec[3], None, rec[0].T_world_cam, kf)
                 if T is not None:
                     rec[2] = _inv(kf.T_world_cam) @ T[0]
-                    rec[0].message += "; posed on the first pair's map"
+                    rec[0].message += "; posed on the first pair's map" if kf.segment == 0 else \
+                        "; posed on the next pair's map"
                 rec[3] = None
         return res
 
@@ -421,7 +436,8 @@ class WindowedVO:
             res.T_world_cam = kf.T_world_cam @ _inv(_pose(est.R, np.zeros(3)))
             if why == "pure rotation" and self._rotation_keyframe(est, m):
                 self._new_keyframe(res, m, est, None)
-            else:
+            else:  # a slow translation may hide under the rotation: posed again on the next pair's map
+                self._wait_for_map = m
                 self.frontend.skip()
             return res
         T, n_map, map_inl = pose
@@ -518,6 +534,8 @@ class WindowedVO:
         new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[idx], ref_uv=m.ref[idx],
                                     cur_ids=m.cur_ids[idx], cur_uv=m.cur[idx])
         res.keyframe = True
+        for rec in self._records:  # their matches are to an older keyframe: they keep their poses
+            rec[3] = None
         self._kf_count += 1
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
@@ -568,6 +586,7 @@ class WindowedVO:
         self._last_baseline *= lam
         if self._median_depth is not None:
             self._median_depth *= lam
+        self.height_corrections.append({"segment_start_frame": int(start.frame), "factor": round(float(lam), 6)})
         log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
 
     def _triangulate_new(self) -> int:

@@ -37,6 +37,8 @@ BACKENDS = ("auto", "window", "none")
 
 
 def add_arguments(parser):
+    import argparse
+
     parser.add_argument("sequence", nargs="?", default=None, metavar="SEQUENCE/",
                         help="sequence folder or video file (default: the synthetic demo sequence, rendered on "
                              "first use)")
@@ -45,11 +47,11 @@ def add_arguments(parser):
     parser.add_argument("--frontend", default="klt", choices=FRONTENDS,
                         help="klt: FAST corners + pyramidal Lucas-Kanade tracking with forward-backward check "
                              "(default, fast); orb: ORB descriptors, ratio test + mutual check")
-    parser.add_argument("--align-tracks", action="store_true",
+    parser.add_argument("--align-tracks", action=argparse.BooleanOptionalAction, default=None,
                         help="klt only: anchor every track to the patch it was detected on (affine alignment "
-                             "after each LK step, vo.patch_align), so tracks do not drift off their corners and "
-                             "occlusion T-junctions are dropped; more accurate on rendered sequences, about "
-                             "10-20 ms more per frame (off by default)")
+                             "after each LK step, vo.patch_align), so tracks do not drift off their corners "
+                             "(the window's bundle adjustment would fit that drift) and occlusion T-junctions "
+                             "are dropped; on by default, --no-align-tracks for plain LK (faster)")
     parser.add_argument("--solver", default="5pt", choices=SOLVERS,
                         help="minimal solver inside RANSAC: 5pt (five-point essential matrix, default) or 8pt")
     parser.add_argument("--threshold", type=float, default=1.0, metavar="PX",
@@ -119,8 +121,8 @@ def main(args) -> int:
     out = prepare_output(args.out, seq.name)
     cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed,
                    threshold=args.threshold, backend=args.backend, window=window or None)
-    if args.align_tracks:
-        cfg.frontend_options = {**cfg.frontend_options, "align": True}
+    if args.frontend == "klt":
+        cfg.frontend_options = {**cfg.frontend_options, "align": args.align_tracks is not False}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
                            rerun=not args.no_rerun, progress=not args.quiet)
     if not args.quiet:

@@ -1,0 +1,94 @@
+"""The windowed loop (vo.tracking.WindowedVO: keyframe map + sliding-window bundle adjustment) end to end
+on a short rendered drive (the default backend of the triangulation scale)."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.test_vo_pipeline import FRAMES, InterruptAt, _ate, _path_length, _run  # noqa: F401 (fixtures below)
+from tests.test_vo_pipeline import drive, drive_seq  # noqa: F401
+from vo.commands.run import run_sequence
+from vo.pipeline import VOConfig, make_vo
+from vo.tracking import WindowedVO
+
+
+def test_triangulation_scale_uses_the_window_backend_by_default(drive_seq, tmp_path):
+    s = _run(drive_seq, tmp_path, scale="triangulation")
+    assert s.metrics["config"]["backend"] == "window"
+    b = s.metrics["backend"]
+    assert b["kind"] == "window" and b["solved"] >= 2 and b["ba_ms_median"] > 0
+    assert s.metrics["counts"]["failed"] == 0
+
+
+def test_window_beats_frame_to_frame_with_the_triangulation_scale(drive_seq, tmp_path):
+    # 0.04 % of the 25.6 m path: the frame-to-frame loop misses it on this drive (0.014 m), the window
+    # meets it (0.007 m)
+    bound = 0.0004 * _path_length(drive_seq)
+    window = _ate(_run(drive_seq, tmp_path / "w", scale="triangulation"))
+    none = _ate(_run(drive_seq, tmp_path / "n", scale="triangulation", backend="none"))
+    assert window < bound < none
+
+
+def test_fixed_lag_output_keeps_one_pose_per_frame_in_order(drive_seq, tmp_path):
+    from vo.trajectory import read_tum
+
+    _run(drive_seq, tmp_path, scale="triangulation")
+    tum = read_tum(tmp_path / "trajectory_tum.txt")
+    assert len(tum) == FRAMES and np.all(np.diff(tum.timestamps) > 0)
+    assert np.allclose(tum.timestamps, drive_seq.timestamps[:FRAMES])
+    assert np.isfinite(tum.poses).all()
+
+
+def test_frames_are_held_until_their_keyframe_is_final(drive_seq):
+    vo = make_vo(drive_seq.K, drive_seq.image_size, drive_seq.dist, VOConfig(scale="triangulation"))
+    assert isinstance(vo, WindowedVO)
+    released, held_max = [], 0
+    for i in range(FRAMES):
+        r = vo.process(i, drive_seq.timestamps[i], drive_seq.load_image(i))
+        assert r.provisional
+        released += [x.index for x in vo.take_released()]
+        held_max = max(held_max, i + 1 - len(released))
+    released += [x.index for x in vo.take_released(final=True)]
+    assert released == list(range(FRAMES))  # every frame once, in order
+    assert held_max > 5  # the window really lags (frames wait for their keyframe's last solve)
+
+
+def test_ctrl_c_inside_the_window_keeps_every_frame_done(drive_seq, tmp_path):
+    from vo.frontend import KLTFrontend
+    from vo.trajectory import read_tum
+
+    fe = InterruptAt(KLTFrontend(drive_seq.K, drive_seq.image_size), 30)
+    s = run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path, rerun=False, frontend=fe)
+    assert s.interrupted
+    tum = read_tum(tmp_path / "trajectory_tum.txt")
+    assert len(tum) == 30 and np.isfinite(tum.poses).all()
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["interrupted"] and m["frames"] == 30
+
+
+def test_same_seed_same_trajectory_with_the_solve_on_a_thread(drive_seq, tmp_path):
+    a = (tmp_path / "a")
+    b = (tmp_path / "b")
+    _run(drive_seq, a, scale="triangulation")
+    _run(drive_seq, b, scale="triangulation")
+    assert (a / "trajectory_tum.txt").read_text() == (b / "trajectory_tum.txt").read_text()
+
+
+def test_synchronous_and_threaded_solves_track_alike(drive_seq, tmp_path):
+    sync = _ate(_run(drive_seq, tmp_path / "s", scale="triangulation", window={"bundle.asynchronous": False}))
+    thr = _ate(_run(drive_seq, tmp_path / "t", scale="triangulation"))
+    assert max(sync, thr) < 0.01 * _path_length(drive_seq)
+
+
+def test_depth_scale_is_metric_with_the_window(drive_seq, tmp_path):
+    s = _run(drive_seq, tmp_path, scale="depth")
+    assert s.metrics["config"]["backend"] == "window"
+    # metric: the Sim(3) alignment to the ground truth needs almost no scale
+    assert abs(s.metrics["evaluation"]["scale"] - 1.0) < 0.03
+
+
+@pytest.mark.parametrize("scale", ["gt", "none"])
+def test_window_backend_refuses_the_per_pair_scales(drive_seq, scale):
+    with pytest.raises(ValueError, match="window backend needs"):
+        make_vo(drive_seq.K, drive_seq.image_size, drive_seq.dist, VOConfig(scale=scale, backend="window"))
