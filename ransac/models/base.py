@@ -9,6 +9,11 @@ Data is one float64 array of shape (N, d), one row per datum (for point
 correspondences the row is ``[x1, y1, x2, y2]`` or the 3-D equivalent).
 Residuals are non-negative distances in the same units as the engine's
 ``threshold``.
+
+Optional attributes: ``data_dim`` (the number of columns, checked by the engine),
+``point_dim`` (coordinates per point of a row, e.g. 2 for [x1, y1, x2, y2]: the
+significance test draws each point of its structureless background on its own,
+see :mod:`ransac.significance`), ``valid_samples`` and a fused ``score``.
 """
 from __future__ import annotations
 

@@ -59,6 +59,8 @@ class CircleModel:
     sample_size = 3
     param_shape = (3,)
     data_dim = 2
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 2
 
     def __init__(self, gn_iterations: int = 10):
         self.gn_iterations = int(gn_iterations)

@@ -26,6 +26,8 @@ class EssentialModel(PointPairRows):
     """
 
     param_shape = (3, 3)
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 2
     # Non-minimal fit with ``nonlinear_scale`` (normalised units, the threshold): the eight-point E is
     # decomposed (cheirality on the given rows) and polished by a few Cauchy-robust Levenberg-Marquardt
     # steps on the Sampson error (ransac.refine_pose) -- the algebraic eight-point error is biased, most

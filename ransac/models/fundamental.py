@@ -23,6 +23,8 @@ class FundamentalModel(PointPairRows):
     """
 
     param_shape = (3, 3)
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 2
 
     def __init__(self, solver: str = "7pt"):
         if solver not in _SOLVERS:

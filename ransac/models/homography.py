@@ -124,6 +124,8 @@ class HomographyModel:
 
     sample_size = 4
     data_dim = 4
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 2
     param_shape = (3, 3)
 
     def __init__(self, residual: str = "transfer"):

@@ -152,6 +152,8 @@ class LineModel:
     sample_size = 2
     param_shape = (3,)
     data_dim = 2
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 2
 
     #: two points closer than this (relative to their magnitude, min 1) are coincident
     eps = 1e-10

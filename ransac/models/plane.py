@@ -184,6 +184,8 @@ class PlaneModel:
     sample_size = 3
     param_shape = (4,)
     data_dim = 3
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 3
 
     def valid_samples(self, data: np.ndarray, samples: np.ndarray) -> np.ndarray:
         """False for samples of three (nearly) collinear or coincident points."""

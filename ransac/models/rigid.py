@@ -69,6 +69,8 @@ class RigidModel:
     sample_size = 3
     param_shape = (4, 4)
     data_dim = 6
+    #: coordinates per point of a data row (the significance test's background, ransac.significance)
+    point_dim = 3
 
     def __init__(self, with_scale: bool = False):
         self.with_scale = bool(with_scale)
