@@ -5,19 +5,26 @@ One hypothesize-and-verify engine (:func:`ransac.ransac`) and pluggable models
 essential matrices). Image points are pixels at every public API and are
 normalised inside; relative poses follow X2 = R @ X1 + t (camera 2 from camera 1).
 
+Results and errors, the same for every ``fit_*``, ``find_*``, ``estimate_*`` function and the engine:
+a result has ``success``, ``message`` (quoting the result's own ``num_inliers``), ``stop_reason`` and
+``degenerate``. ``success`` is False, with the model None and the reason in ``message``, when the data
+cannot give a trustworthy model: fewer points than one minimal sample (``degenerate="too_few_points"``),
+no sample giving a model (``stop_reason="no_valid_model"``), a consensus no better than chance
+(``degenerate="not_significant"``, the test of :mod:`ransac.significance`), and for relative poses no
+motion. Malformed arguments (wrong shapes, NaN/inf, bad options) raise ``ValueError`` naming the
+argument; an unknown keyword raises ``TypeError`` naming the function called.
+
 Names are imported lazily so that ``import ransac`` stays cheap and the numba
 kernels compile only when a two-view estimator is first used.
 """
-from __future__ import annotations
+import importlib as _importlib
 
-import importlib
-
-from ransac._numba_cache import ensure_consistent_cache
+from ransac._numba_cache import ensure_consistent_cache as _ensure_consistent_cache
 
 __version__ = "0.1.0"
 
 # drop numba kernels cached from older sources before any kernel module is imported
-ensure_consistent_cache()
+_ensure_consistent_cache()
 
 # public name -> module that defines it
 _EXPORTS = {
@@ -34,6 +41,11 @@ _EXPORTS = {
     "fit_plane": "ransac.api",
     "fit_rigid": "ransac.api",
     "find_homography": "ransac.api",
+    "LineResult": "ransac.api",
+    "CircleResult": "ransac.api",
+    "PlaneResult": "ransac.api",
+    "RigidResult": "ransac.api",
+    "HomographyResult": "ransac.api",
     # two-view geometry
     "estimate_relative_pose": "ransac.two_view",
     "find_essential": "ransac.two_view",
@@ -52,7 +64,7 @@ def __getattr__(name: str):
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'ransac' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    value = getattr(_importlib.import_module(module), name)
     globals()[name] = value
     return value
 

@@ -8,16 +8,23 @@ of ``result.model``:
 function               result type                   named fields (None when ``success`` is False)
 =====================  ============================  ==========================================
 ``fit_line``           :class:`LineResult`           ``line`` (= model), ``normal`` (2,), ``offset``
-``fit_circle``         :class:`CircleResult`         ``center`` (2,), ``radius``
-``fit_plane``          :class:`PlaneResult`          ``normal`` (3,) unit, ``offset`` (n . x + offset = 0)
+``fit_circle``         :class:`CircleResult`         ``circle`` (= model), ``center`` (2,), ``radius``
+``fit_plane``          :class:`PlaneResult`          ``plane`` (= model), ``normal`` (3,) unit, ``offset``
 ``fit_rigid``          :class:`RigidResult`          ``T`` (4, 4) = T_dst_src, ``R``, ``t``, ``scale``
 ``find_homography``    :class:`HomographyResult`     ``H`` (3, 3), x2 ~ H x1, scaled so H[2, 2] = 1
 =====================  ============================  ==========================================
 
+Failures: ``success`` is False, with ``message`` saying why, ``model`` and the named fields None,
+and ``degenerate`` naming the data problem, when there are fewer points than one minimal sample
+("too_few_points"), when no sample gives a model (``stop_reason`` "no_valid_model"), or when the
+best consensus is no better than chance ("not_significant", :mod:`ransac.significance`). Malformed
+arguments (wrong shape, NaN/inf, mismatched lengths, bad options) raise ``ValueError`` naming the
+argument; an unknown keyword raises ``TypeError`` naming the function called.
+
 Every engine keyword passes through unchanged (``scoring``, ``confidence``,
 ``min_iterations``, ``max_iterations``, ``sampler``, ``scores``,
-``local_optimization``, ``lo_max_inlier_ratio``, ``refinement``, ``pretest``, ``batch_size``, ``seed``);
-see :func:`ransac.engine.ransac`. One default differs from the engine's: unless
+``local_optimization``, ``lo_max_inlier_ratio``, ``refinement``, ``pretest``, ``batch_size``, ``seed``,
+``max_nfa``); see :func:`ransac.engine.ransac`. One default differs from the engine's: unless
 ``pretest`` is given, inputs of at least :data:`PRETEST_MIN_ROWS` rows use
 ``pretest=min(PRETEST_ROWS, N // 20)`` (:func:`auto_pretest`: each candidate is
 first counted on that many random rows and fully scored only if it can compete
@@ -32,7 +39,7 @@ import dataclasses
 import numpy as np
 
 from ransac._checks import as_points, check_same_length, check_positive
-from ransac.engine import RansacResult, ransac
+from ransac.engine import RansacResult, check_engine_options, ransac
 from ransac.models.circle import CircleModel
 from ransac.models.homography import HomographyModel
 from ransac.models.plane import PlaneModel
@@ -50,7 +57,8 @@ def auto_pretest(num_rows: int) -> int:
     return min(PRETEST_ROWS, num_rows // 20) if num_rows >= PRETEST_MIN_ROWS else 0
 
 
-def _run(data, model, threshold, kwargs):
+def _run(data, model, threshold, kwargs, function):
+    check_engine_options(kwargs, function)
     if kwargs.get("pretest") is None:
         kwargs = dict(kwargs, pretest=auto_pretest(len(data)))
     return ransac(data, model, threshold, **kwargs)
@@ -65,9 +73,11 @@ def _wrap(cls, result: RansacResult):
     return cls(**{f.name: getattr(result, f.name) for f in dataclasses.fields(result)})
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class LineResult(RansacResult):
     """Result of :func:`fit_line`; model = ``line`` = (a, b, c), a x + b y + c = 0 with unit normal (a, b)."""
+
+    _model_attr = "line"
 
     @property
     def line(self):
@@ -82,9 +92,15 @@ class LineResult(RansacResult):
         return None if self.model is None else float(self.model[2])
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class CircleResult(RansacResult):
-    """Result of :func:`fit_circle`; model = (cx, cy, r)."""
+    """Result of :func:`fit_circle`; model = ``circle`` = (cx, cy, r)."""
+
+    _model_attr = "circle"
+
+    @property
+    def circle(self):
+        return self.model
 
     @property
     def center(self):
@@ -95,9 +111,15 @@ class CircleResult(RansacResult):
         return None if self.model is None else float(self.model[2])
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class PlaneResult(RansacResult):
-    """Result of :func:`fit_plane`; model = (nx, ny, nz, d), unit normal, n . x + d = 0."""
+    """Result of :func:`fit_plane`; model = ``plane`` = (nx, ny, nz, d), unit normal, n . x + d = 0."""
+
+    _model_attr = "plane"
+
+    @property
+    def plane(self):
+        return self.model
 
     @property
     def normal(self):
@@ -108,9 +130,11 @@ class PlaneResult(RansacResult):
         return None if self.model is None else float(self.model[3])
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class RigidResult(RansacResult):
-    """Result of :func:`fit_rigid`; model = T_dst_src (4, 4) = [[s R, t], [0, 1]], dst = s R src + t."""
+    """Result of :func:`fit_rigid`; model = ``T`` = T_dst_src (4, 4) = [[s R, t], [0, 1]], dst = s R src + t."""
+
+    _model_attr = "T"
 
     @property
     def T(self):
@@ -131,7 +155,7 @@ class RigidResult(RansacResult):
         return None if self.model is None else self.model[:3, 3]
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class HomographyResult(RansacResult):
     """Result of :func:`find_homography`.
 
@@ -139,6 +163,8 @@ class HomographyResult(RansacResult):
     homography scaled so H[2, 2] = 1 like ``cv2.findHomography`` (left at unit
     norm in the rare case H[2, 2] ~ 0, i.e. the image-1 origin maps to infinity).
     """
+
+    _model_attr = "H"
 
     @property
     def H(self):
@@ -148,7 +174,7 @@ class HomographyResult(RansacResult):
         return self.model / h22 if abs(h22) > 1e-12 else self.model
 
 
-def _points(x, name, dim, min_rows):
+def _points(x, name, dim):
     # accept OpenCV's (N, 1, d) layout as well as (N, d)
     try:
         a = np.asarray(x, dtype=np.float64)
@@ -157,48 +183,66 @@ def _points(x, name, dim, min_rows):
     else:
         if a.ndim == 3 and a.shape[1] == 1:
             a = a[:, 0, :]
-    return as_points(a, name, dim=dim, min_rows=min_rows)
+    return as_points(a, name, dim=dim)    # too few rows: the engine reports it (success=False)
 
 
 def fit_line(points, threshold, **kwargs) -> LineResult:
-    """Robust 2-D line through points (N, 2); ``threshold`` bounds the orthogonal point-to-line distance."""
+    """Robust 2-D line through points (N, 2); ``threshold`` bounds the orthogonal point-to-line distance.
+
+    Keyword options, passed to :func:`ransac.ransac` (see there): scoring, confidence, min_iterations,
+    max_iterations, sampler, scores, local_optimization, lo_max_inlier_ratio, refinement, pretest
+    (default: :func:`auto_pretest`), batch_size, seed, max_nfa.
+    """
     from ransac.models.line import LineModel
 
-    model = LineModel()
-    dim = getattr(model, "data_dim", None)
-    pts = _points(points, "points", dim, model.sample_size)
+    pts = _points(points, "points", 2)
     check_positive(threshold, "threshold")
-    return _wrap(LineResult, _run(pts, model, threshold, kwargs))
+    return _wrap(LineResult, _run(pts, LineModel(), threshold, kwargs, "fit_line"))
 
 
 def fit_circle(points, threshold, **kwargs) -> CircleResult:
-    """Robust circle through 2-D points (N, 2); ``threshold`` bounds | ||p - c|| - r |."""
-    pts = _points(points, "points", 2, CircleModel.sample_size)
+    """Robust circle through 2-D points (N, 2); ``threshold`` bounds | ||p - c|| - r |.
+
+    Keyword options, passed to :func:`ransac.ransac` (see there): scoring, confidence, min_iterations,
+    max_iterations, sampler, scores, local_optimization, lo_max_inlier_ratio, refinement, pretest
+    (default: :func:`auto_pretest`), batch_size, seed, max_nfa.
+    """
+    pts = _points(points, "points", 2)
     check_positive(threshold, "threshold")
-    return _wrap(CircleResult, _run(pts, CircleModel(), threshold, kwargs))
+    return _wrap(CircleResult, _run(pts, CircleModel(), threshold, kwargs, "fit_circle"))
 
 
 def fit_plane(points, threshold, **kwargs) -> PlaneResult:
-    """Robust plane through 3-D points (N, 3); ``threshold`` bounds the point-to-plane distance."""
-    pts = _points(points, "points", 3, PlaneModel.sample_size)
+    """Robust plane through 3-D points (N, 3); ``threshold`` bounds the point-to-plane distance.
+
+    Keyword options, passed to :func:`ransac.ransac` (see there): scoring, confidence, min_iterations,
+    max_iterations, sampler, scores, local_optimization, lo_max_inlier_ratio, refinement, pretest
+    (default: :func:`auto_pretest`), batch_size, seed, max_nfa.
+    """
+    pts = _points(points, "points", 3)
     check_positive(threshold, "threshold")
-    return _wrap(PlaneResult, _run(pts, PlaneModel(), threshold, kwargs))
+    return _wrap(PlaneResult, _run(pts, PlaneModel(), threshold, kwargs, "fit_plane"))
 
 
 def fit_rigid(src, dst, threshold, with_scale: bool = False, **kwargs) -> RigidResult:
     """Robust rigid (or, ``with_scale=True``, similarity) transform with dst = s R src + t.
 
     ``src``, ``dst``: (N, 3) corresponding points; ``threshold`` bounds
-    ||dst - (s R src + t)||. ``result.T`` is T_dst_src (4, 4).
+    ||dst - (s R src + t)||. ``result.T`` is T_dst_src (4, 4). ``with_scale``: estimate s too.
+
+    Keyword options, passed to :func:`ransac.ransac` (see there): scoring, confidence, min_iterations,
+    max_iterations, sampler, scores, local_optimization, lo_max_inlier_ratio, refinement, pretest
+    (default: :func:`auto_pretest`), batch_size, seed, max_nfa.
     """
-    a = _points(src, "src", 3, RigidModel.sample_size)
-    b = _points(dst, "dst", 3, RigidModel.sample_size)
+    a = _points(src, "src", 3)
+    b = _points(dst, "dst", 3)
     check_same_length(a, b, "src", "dst")
     check_positive(threshold, "threshold")
     if not isinstance(with_scale, (bool, np.bool_)):
         raise ValueError(f"with_scale must be True or False, got {with_scale!r}")
     data = np.hstack([a, b])
-    return _wrap(RigidResult, _run(data, RigidModel(with_scale=bool(with_scale)), threshold, kwargs))
+    return _wrap(RigidResult, _run(data, RigidModel(with_scale=bool(with_scale)), threshold, kwargs,
+                                     "fit_rigid"))
 
 
 def find_homography(pts1, pts2, threshold=3.0, *, residual: str = "sampson", **kwargs) -> HomographyResult:
@@ -211,12 +255,17 @@ def find_homography(pts1, pts2, threshold=3.0, *, residual: str = "sampson", **k
     forward-only reprojection error, and about sqrt(2) times the Sampson distance
     when both images are equally noisy). ``result.H`` is scaled so H[2, 2] = 1
     (like ``cv2.findHomography``).
+
+    Keyword options, passed to :func:`ransac.ransac` (see there): scoring, confidence, min_iterations,
+    max_iterations, sampler, scores, local_optimization, lo_max_inlier_ratio, refinement, pretest
+    (default: :func:`auto_pretest`), batch_size, seed, max_nfa.
     """
-    a = _points(pts1, "pts1", 2, HomographyModel.sample_size)
-    b = _points(pts2, "pts2", 2, HomographyModel.sample_size)
+    a = _points(pts1, "pts1", 2)
+    b = _points(pts2, "pts2", 2)
     check_same_length(a, b, "pts1", "pts2")
     check_positive(threshold, "threshold")
     if residual not in ("transfer", "sampson"):
         raise ValueError(f"residual must be 'transfer' or 'sampson', got {residual!r}")
     data = np.hstack([a, b])
-    return _wrap(HomographyResult, _run(data, HomographyModel(residual=residual), threshold, kwargs))
+    return _wrap(HomographyResult, _run(data, HomographyModel(residual=residual), threshold, kwargs,
+                                          "find_homography"))

@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ransac._checks import as_points, check_choice, check_int, check_positive, check_probability, make_rng
+from ransac._repr import result_repr
 from ransac.models.base import valid_samples
 from ransac.refine import REFINEMENTS, local_optimize, refine
 from ransac.sampling import SAMPLERS, make_sampler, standard_required, standard_required_scalar
 from ransac.scoring import SCORINGS, inlier_mask, score_models
+from ransac.significance import MAX_NFA, significance
 
 #: batch sizes grow geometrically from MIN_BATCH to MAX_BATCH samples
 MIN_BATCH = 16
@@ -37,16 +39,20 @@ LO_MAX_RUNS = 50
 LO_MIN_GAIN = 0.05
 
 
-@dataclass
+@dataclass(repr=False)
 class RansacResult:
     """Outcome of :func:`ransac`.
 
-    ``model`` is the parameter array (``model.param_shape``) or None; ``inliers`` a bool
-    mask (N,) of rows with residual <= threshold; ``score`` the cost of ``model`` (lower is
-    better: MSAC sum of min(r^2, t^2), or minus the inlier count for RANSAC scoring);
+    ``model`` is the parameter array (``model.param_shape``), or None when ``success`` is False;
+    ``inliers`` a bool mask (N,) of rows with residual <= threshold; ``num_inliers`` its count (the
+    count ``message`` quotes); ``score`` the cost of ``model`` (lower is better: MSAC sum of
+    min(r^2, t^2), or minus the inlier count for RANSAC scoring; inf without a model);
     ``num_iterations`` the number of minimal samples drawn until the stopping rule held;
-    ``num_models`` the number of candidate models scored; ``stop_reason`` one of
-    "converged", "max_iterations", "no_valid_model"; ``time_s`` wall time of the call.
+    ``num_models`` the number of candidate models scored; ``stop_reason`` one of "converged",
+    "max_iterations", "no_valid_model" (how the search ended); ``success`` whether a model is
+    returned, with ``message`` saying why not and ``degenerate`` naming the data problem: None,
+    "too_few_points" (fewer rows than a minimal sample) or "not_significant" (the best consensus
+    is no better than chance, :mod:`ransac.significance`); ``time_s`` wall time of the call.
     """
     model: np.ndarray | None
     inliers: np.ndarray
@@ -60,6 +66,16 @@ class RansacResult:
     message: str
     time_s: float
     info: dict = field(default_factory=dict)
+    degenerate: str | None = None
+
+    #: the attribute that holds the model in the repr (subclasses name it: line, plane, H, ...)
+    _model_attr = "model"
+
+    def __repr__(self) -> str:
+        names = ["success", self._model_attr, "num_inliers", "inlier_ratio", "num_iterations", "stop_reason"]
+        if self.degenerate is not None:
+            names.append("degenerate")
+        return result_repr(self, names + ["message"])
 
 
 def _required_float(w, s: int, p: float) -> np.ndarray:
@@ -86,6 +102,22 @@ def required_iterations(inlier_ratio: float, sample_size: int, confidence: float
     if not math.isfinite(n) or n >= cap:
         return int(cap)
     return int(math.ceil(n))
+
+
+#: the keyword options of :func:`ransac` (every one-call function passes them through)
+ENGINE_OPTIONS = ("scoring", "confidence", "min_iterations", "max_iterations", "sampler", "scores",
+                  "local_optimization", "lo_max_inlier_ratio", "refinement", "pretest", "batch_size", "seed",
+                  "max_nfa")
+
+
+def check_engine_options(kwargs: dict, function: str, taken=()) -> None:
+    """TypeError naming ``function`` (not :func:`ransac`) for a keyword that is no engine option
+    (``taken``: options that ``function`` sets itself or accepts under its own name)."""
+    allowed = [k for k in ENGINE_OPTIONS if k not in taken]
+    for key in kwargs:
+        if key not in allowed:
+            raise TypeError(f"{function}() got an unexpected keyword argument {key!r}; its engine options are "
+                            f"{', '.join(allowed)}")
 
 
 def _check_model(model):
@@ -141,11 +173,14 @@ def _per_sample_best(cost, owner, B):
 
 def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iterations=0,
            max_iterations=10000, sampler="uniform", scores=None, local_optimization=True,
-           lo_max_inlier_ratio=1.0, refinement="ls", pretest=0, batch_size=None, seed=None) -> RansacResult:
+           lo_max_inlier_ratio=1.0, refinement="ls", pretest=0, batch_size=None, seed=None,
+           max_nfa=MAX_NFA) -> RansacResult:
     """Robustly fit ``model`` to ``data`` (N, d) by hypothesize-and-verify; returns a :class:`RansacResult`.
 
     threshold: inlier bound on ``model.residuals`` (same units, e.g. pixels); inliers have r <= t.
     scoring: "msac" (cost sum(min(r^2, t^2)), default) or "ransac" (cost -#inliers).
+    confidence: probability of having drawn one all-inlier sample when the loop stops (see the
+      stopping rule below); min_iterations, max_iterations: bounds on the samples drawn.
     sampler: "uniform" or "prosac"; ``scores`` (N,) are per-datum quality values for PROSAC,
       higher is better (NaN ranks last; without scores the data are taken as sorted best first).
     local_optimization: LO-RANSAC refits (:func:`ransac.refine.local_optimize`) whenever a
@@ -161,6 +196,15 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
       (and ignored when m >= N).
     batch_size: fixed samples per batch (default: growing 16 .. 512).
     seed: None, int or numpy.random.Generator; the same seed gives bit-identical results.
+    max_nfa: the best model is returned (``success=True``) only if its number of false alarms,
+      NFA = T * P[Binomial(N - s, p) >= k - s], is at most this (default 0.01); otherwise the result
+      has success=False, degenerate="not_significant" and no model: the consensus is no better than
+      what chance gives on structureless data (:mod:`ransac.significance`, where the rule and p are
+      defined). None turns the test off. The test never changes the search or its random stream.
+
+    Too few rows (N < ``model.sample_size``) is not an exception: the result has success=False,
+    stop_reason "no_valid_model" and degenerate "too_few_points". Malformed arguments (wrong shape,
+    NaN/inf, bad options) raise ValueError naming the argument.
 
     Stopping rule (exact despite batching): let w_k be the inlier ratio of the best model among
     the first k samples (after LO of earlier batches) and N(w) = :func:`required_iterations`
@@ -176,7 +220,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     t_start = time.perf_counter()
     s, param_shape = _check_model(model)
     data_dim = getattr(model, "data_dim", None)
-    data = as_points(data, "data", dim=data_dim, min_rows=s)
+    data = as_points(data, "data", dim=data_dim)
     N = len(data)
     threshold = check_positive(threshold, "threshold")
     confidence = check_probability(confidence, "confidence")
@@ -197,7 +241,15 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
             or not 0.0 < lo_max_inlier_ratio <= 1.0):
         raise ValueError(f"lo_max_inlier_ratio must be in (0, 1], got {lo_max_inlier_ratio!r}")
     scores = _check_scores(scores, N)
+    if max_nfa is not None:
+        max_nfa = check_positive(max_nfa, "max_nfa")
     rng = make_rng(seed)
+    if N < s:
+        return RansacResult(model=None, inliers=np.zeros(N, dtype=bool), score=float("inf"), num_inliers=0,
+                            inlier_ratio=0.0, num_iterations=0, num_models=0, stop_reason="no_valid_model",
+                            success=False, message=f"too few points: {N} rows; {type(model).__name__} needs "
+                                                   f"at least {s} (one minimal sample)",
+                            time_s=time.perf_counter() - t_start, degenerate="too_few_points")
     smp = make_sampler(sampler_name, N, s, scores=scores, growth_max_samples=max_iterations)
 
     best_params = None
@@ -210,6 +262,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     k = 0                            # samples drawn and used so far
     num_models = 0
     batches = lo_runs = lo_improved = pretest_rejected = 0
+    tested = 0                       # hypotheses of the samples used (and LO refits): T of the significance test
     t_fit = t_score = t_lo = 0.0
     grow = MIN_BATCH
 
@@ -281,6 +334,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
 
             if M == 0 or not cost.min() < best_cost:
                 k += B                       # no candidate beats the best: nothing to walk
+                tested += M
                 continue
             # walk the running best in sample order
             c_s, i_s = _per_sample_best(cost, owner, B)
@@ -325,6 +379,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
                         t_lo0 = time.perf_counter()
                         lo = local_optimize(model, data, best_params, threshold, scoring, best_cost)
                         t_lo += time.perf_counter() - t_lo0
+                        tested += int(lo.fits)
                         if lo.improved:
                             lo_improved += 1
                             best_params, best_cost, best_count = lo.params, lo.cost, lo.num_inliers
@@ -333,6 +388,7 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
                         lo_count = best_count
                     need = need_for(best_req)
             k += stop_at
+            tested += M if stop_at == B else int(np.count_nonzero(owner < stop_at))
             if stop_at < B:
                 break
 
@@ -375,10 +431,35 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     n_in = int(inliers.sum())
     info["loop_num_inliers"] = loop_count
     info["required_iterations"] = need_for(best_req)
-    msg = {"converged": f"converged after {k} samples ({n_in}/{N} inliers)",
-           "max_iterations": f"stopped at max_iterations={max_iterations} before reaching confidence "
-                             f"{confidence} ({n_in}/{N} inliers)"}[stop_reason]
+    info["tested_hypotheses"] = tested
+    msg = loop_message(stop_reason, k, max_iterations, confidence, n_in, N)
+    if max_nfa is not None:
+        sig = significance(model, best_params, data, threshold, n_in, tested)
+        sig["max_nfa"] = max_nfa
+        info["significance"] = sig
+        if not sig["nfa"] <= max_nfa:
+            sig["model"], sig["inliers"] = best_params, inliers
+            return RansacResult(model=None, inliers=np.zeros(N, dtype=bool), score=float("inf"), num_inliers=0,
+                                inlier_ratio=0.0, num_iterations=k, num_models=num_models,
+                                stop_reason=stop_reason, success=False, message=not_significant_message(sig, N),
+                                time_s=time.perf_counter() - t_start, info=info, degenerate="not_significant")
     return RansacResult(model=best_params, inliers=inliers, score=float(best_cost), num_inliers=n_in,
                         inlier_ratio=n_in / N, num_iterations=k, num_models=num_models,
                         stop_reason=stop_reason, success=True, message=msg,
                         time_s=time.perf_counter() - t_start, info=info)
+
+
+def loop_message(stop_reason: str, num_iterations: int, max_iterations: int, confidence: float,
+                 num_inliers: int, num_rows: int) -> str:
+    """The message of a successful search, quoting the result's own inlier count."""
+    if stop_reason == "converged":
+        return f"converged after {num_iterations} samples ({num_inliers}/{num_rows} inliers)"
+    return (f"stopped at max_iterations={max_iterations} before reaching confidence {confidence} "
+            f"({num_inliers}/{num_rows} inliers)")
+
+
+def not_significant_message(sig: dict, num_rows: int) -> str:
+    """The message of a result whose best model failed the significance test (:mod:`ransac.significance`)."""
+    return (f"not significant: the best model has {sig['num_inliers']}/{num_rows} inliers, about what chance "
+            f"gives ({sig['chance_inliers']:.1f} expected of a random model, best of {sig['num_tests']} "
+            f"tested; NFA {sig['nfa']:.2g} > max_nfa={sig['max_nfa']:g}); no model returned")

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ransac._checks import as_points, check_int, check_positive, make_rng
-from ransac.engine import RansacResult, ransac
+from ransac.engine import RansacResult, check_engine_options, ransac
 
 
 def sequential_ransac(data, model, threshold, *, min_inliers=None, max_models=10, seed=None,
@@ -23,13 +23,18 @@ def sequential_ransac(data, model, threshold, *, min_inliers=None, max_models=10
       (default: max(2 * sample_size, 1% of the rows)). The search stops at the first round
       whose best model has fewer, when fewer than ``min_inliers`` rows remain, or after
       ``max_models`` models.
+    max_models: at most this many models.
     seed: one seed for the whole sequence (one Generator drives every round).
-    Other keywords go to :func:`ransac.ransac` unchanged.
+    Other keyword options go to :func:`ransac.ransac` unchanged (see there): scoring, confidence,
+    min_iterations, max_iterations, sampler, scores (per row of ``data``), local_optimization,
+    lo_max_inlier_ratio, refinement, pretest, batch_size, max_nfa. A round whose best model is no
+    better than chance (``max_nfa``) ends the sequence; fewer rows than a minimal sample give [].
     """
     s = getattr(model, "sample_size", None)
     if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
         raise ValueError(f"model.sample_size must be an integer >= 1, got {s!r}")
-    data = as_points(data, "data", dim=getattr(model, "data_dim", None), min_rows=int(s))
+    check_engine_options(ransac_kwargs, "sequential_ransac", ("seed",))
+    data = as_points(data, "data", dim=getattr(model, "data_dim", None))
     check_positive(threshold, "threshold")
     N = len(data)
     if min_inliers is None:

@@ -9,8 +9,10 @@ Conventions
   does the same with its single camera matrix).
 - Too few correspondences (< 5 for the five-point solver, < 8 for eight-point, < 7 / 8 for F) are
   *not* an exception: the result has ``success=False`` and ``degenerate="too_few_points"``, so a
-  tracker can react. Malformed input (wrong shape, NaN/inf, mismatched lengths, singular K, bad
-  options) raises ``ValueError`` naming the argument.
+  tracker can react; nor is a consensus no better than chance (``degenerate="not_significant"``,
+  :mod:`ransac.significance`). Malformed input (wrong shape, NaN/inf, mismatched lengths, singular K,
+  bad options) raises ``ValueError`` naming the argument; an unknown keyword ``TypeError`` naming the
+  function called. Every function below lists its keyword options.
 
 Pipeline of :func:`estimate_relative_pose`: (1) no-motion check (most points static); (2) the engine
 (:func:`ransac.ransac`) with :class:`ransac.models.essential.EssentialModel` (five- or eight-point
@@ -32,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ransac._repr import result_repr
 from ransac._checks import (as_points, check_camera_matrix, check_choice, check_int, check_positive,
                             check_probability, check_same_length, make_rng)
 from ransac.geometry import (_proper_rotation, decompose_essential, fit_rotation_kernel, rotation_inliers_kernel,
@@ -93,7 +96,14 @@ LO_MAX_INLIER_RATIO = 0.4
 
 
 # ----------------------------------------------------------------------------------------------- results
-@dataclass
+def _result_repr(res, model_names):
+    names = ["success", *model_names, "num_inliers", "inlier_ratio", "num_iterations", "stop_reason"]
+    if res.degenerate is not None:
+        names.append("degenerate")
+    return result_repr(res, names + ["message"])
+
+
+@dataclass(repr=False)
 class RelativePoseResult:
     """Relative pose X2 = R @ X1 + t between two calibrated views (see the module docstring).
 
@@ -101,7 +111,8 @@ class RelativePoseResult:
     pure rotation is reported), inliers (N,) bool. On failure R = I, t = 0, E = 0 and ``success`` is False
     with ``message``/``degenerate`` saying why. points3d (M, 3): triangulated inliers in front of both
     cameras, camera-1 frame, in units of |t| = 1; points3d_index (M,): their rows in the input.
-    degenerate: None | "too_few_points" | "no_motion" | "pure_rotation" | "planar"; homography_ratio:
+    degenerate: None | "too_few_points" | "not_significant" | "no_motion" | "pure_rotation" | "planar";
+    homography_ratio:
     homography inliers / E inliers (near 1 for planar scenes and pure rotation).
     """
     R: np.ndarray
@@ -123,8 +134,11 @@ class RelativePoseResult:
     num_models: int = 0
     info: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        return _result_repr(self, ["R", "t"])
 
-@dataclass
+
+@dataclass(repr=False)
 class EssentialResult:
     """Essential matrix E (3, 3) (normalised coordinates, x2n^T E x1n = 0) and its inliers (N,) bool."""
     E: np.ndarray | None
@@ -140,8 +154,11 @@ class EssentialResult:
     degenerate: str | None = None
     info: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        return _result_repr(self, ["E"])
 
-@dataclass
+
+@dataclass(repr=False)
 class FundamentalResult:
     """Fundamental matrix F (3, 3) in pixels (x2^T F x1 = 0, unit Frobenius norm) and its inliers (N,) bool."""
     F: np.ndarray | None
@@ -156,6 +173,9 @@ class FundamentalResult:
     time_s: float
     degenerate: str | None = None
     info: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return _result_repr(self, ["F"])
 
 
 # ------------------------------------------------------------------------------------------------ inputs
@@ -208,7 +228,14 @@ def _default_pretest(n: int) -> int:
     return min(PRETEST_ROWS, n // 4) if n >= 200 else 0
 
 
-def _engine_options(confidence, max_iterations, scores, engine_kw):
+#: engine options a two-view function sets itself or takes under its own name
+_TAKEN = ("confidence", "max_iterations", "scores", "seed")
+
+
+def _engine_options(confidence, max_iterations, scores, engine_kw, function):
+    from ransac.engine import check_engine_options
+
+    check_engine_options(engine_kw, function, _TAKEN)
     confidence = check_probability(confidence, "confidence")
     max_iterations = check_int(max_iterations, "max_iterations", 1)
     opts = dict(engine_kw)
@@ -429,8 +456,8 @@ def _failure(n, t0, message, degenerate=None, stop_reason="no_valid_model", **kw
 def recover_pose(E, pts1, pts2, K1, K2=None, mask=None):
     """Pose (R, t) of an essential matrix by the cheirality test; pixels in, X2 = R @ X1 + t out.
 
-    Of the four decompositions of E, the one with the most correspondences (rows of ``mask``, all when
-    None) in front of both cameras is chosen. Returns ``(R (3,3), t (3,) unit, in_front (N,) bool, count)``
+    K1, K2 3x3 intrinsics (``K2`` defaults to K1). Of the four decompositions of E, the one with the most
+    correspondences (rows of ``mask``, all when None) in front of both cameras is chosen. Returns ``(R (3,3), t (3,) unit, in_front (N,) bool, count)``
     where in_front is False outside ``mask`` and count = in_front.sum().
     """
     from ransac.geometry import choose_pose
@@ -471,7 +498,12 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
                    solver="5pt", scores=None, seed=None, **engine_kw) -> EssentialResult:
     """Robust essential matrix (no pose refinement) from pixel correspondences; see the module docstring.
 
-    ``scores`` (N,), higher is better, switches to PROSAC sampling; ``engine_kw`` go to :func:`ransac.ransac`.
+    pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1). Keyword options: ``threshold``
+    pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping rule; ``solver`` "5pt" |
+    "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC sampling; ``seed``.
+    Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
+    sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
+    min(100, N // 4) rows from N = 200), batch_size, max_nfa.
     """
     t0 = time.perf_counter()
     p1, p2 = _points_pair(pts1, pts2)
@@ -479,13 +511,13 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
     threshold = check_positive(threshold, "threshold")
     check_choice(solver, "solver", ("5pt", "8pt"))
     s = _check_scores(scores, len(p1))
-    opts = _engine_options(confidence, max_iterations, s, engine_kw)
+    opts = _engine_options(confidence, max_iterations, s, engine_kw, "find_essential")
     rng = make_rng(seed)
     n = len(p1)
     need = 5 if solver == "5pt" else 8
     if n < need:
         return EssentialResult(None, np.zeros(n, bool), 0, 0.0, 0, 0, False,
-                               f"{n} correspondences; the {solver} solver needs at least {need}",
+                               f"too few points: {n} correspondences; the {solver} solver needs at least {need}",
                                "no_valid_model", time.perf_counter() - t0, "too_few_points")
     from ransac.models.essential import EssentialModel
 
@@ -501,7 +533,7 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
         E = E / np.linalg.norm(E)
     return EssentialResult(E, inl, int(inl.sum()), float(inl.mean()) if n else 0.0, int(res.num_iterations),
                            int(_res_get(res, "num_models", 0)), bool(res.success and E is not None),
-                           res.message, res.stop_reason, time.perf_counter() - t0, None,
+                           res.message, res.stop_reason, time.perf_counter() - t0, res.degenerate,
                            dict(_res_get(res, "info", {}) or {}))
 
 
@@ -509,21 +541,25 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
                      scores=None, seed=None, **engine_kw) -> FundamentalResult:
     """Robust fundamental matrix from pixel correspondences (x2^T F x1 = 0; Sampson threshold in pixels).
 
-    ``solver`` "7pt" (default; 1 or 3 candidates per sample) or "8pt"; ``scores`` (N,), higher is better,
-    switches to PROSAC; ``engine_kw`` go to :func:`ransac.ransac`. F has unit Frobenius norm.
+    Keyword options: ``threshold`` pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping
+    rule; ``solver`` "7pt" (default; 1 or 3 candidates per sample) or "8pt"; ``scores`` (N,), higher is
+    better, switch to PROSAC; ``seed``. F has unit Frobenius norm.
+    Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
+    sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
+    min(100, N // 4) rows from N = 200), batch_size, max_nfa.
     """
     t0 = time.perf_counter()
     p1, p2 = _points_pair(pts1, pts2)
     threshold = check_positive(threshold, "threshold")
     check_choice(solver, "solver", ("7pt", "8pt"))
     s = _check_scores(scores, len(p1))
-    opts = _engine_options(confidence, max_iterations, s, engine_kw)
+    opts = _engine_options(confidence, max_iterations, s, engine_kw, "find_fundamental")
     rng = make_rng(seed)
     n = len(p1)
     need = 7 if solver == "7pt" else 8
     if n < need:
         return FundamentalResult(None, np.zeros(n, bool), 0, 0.0, 0, 0, False,
-                                 f"{n} correspondences; the {solver} solver needs at least {need}",
+                                 f"too few points: {n} correspondences; the {solver} solver needs at least {need}",
                                  "no_valid_model", time.perf_counter() - t0, "too_few_points")
     from ransac.models.fundamental import FundamentalModel
 
@@ -535,7 +571,7 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
         F = F / np.linalg.norm(F)
     return FundamentalResult(F, inl, int(inl.sum()), float(inl.mean()) if n else 0.0, int(res.num_iterations),
                              int(_res_get(res, "num_models", 0)), bool(res.success and F is not None),
-                             res.message, res.stop_reason, time.perf_counter() - t0, None,
+                             res.message, res.stop_reason, time.perf_counter() - t0, res.degenerate,
                              dict(_res_get(res, "info", {}) or {}))
 
 
@@ -544,12 +580,17 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
                            **engine_kw) -> RelativePoseResult:
     """Robust relative pose X2 = R @ X1 + t (|t| = 1) from pixel correspondences of two calibrated views.
 
-    pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1); ``threshold`` pixels (Sampson);
+    pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1). Keyword options: ``threshold``
+    pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping rule (the engine's);
     ``solver`` "5pt" | "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC;
     ``refine`` runs a robust (Cauchy, scale = threshold) Levenberg-Marquardt refinement of (R, t) on the
     inliers; ``planar_check=False`` skips the homography test (``degenerate`` is then never "planar",
-    ``homography_ratio`` only reflects the rotation test); ``seed`` makes the run reproducible;
-    ``engine_kw`` go to :func:`ransac.ransac`.
+    ``homography_ratio`` only reflects the rotation test); ``seed`` makes the run reproducible.
+    Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
+    sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
+    min(100, N // 4) rows from N = 200), batch_size, max_nfa.
+    With ``refine`` the defaults of refinement (None: the final refinement above replaces it) and
+    lo_max_inlier_ratio (LO_MAX_INLIER_RATIO) differ from the engine's.
     After RANSAC: refinement, cheirality (pose with most points in front), triangulation, and the
     degeneracy checks (no motion, pure rotation, planar scene) of :class:`RelativePoseResult`.
     """
@@ -564,11 +605,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         raise ValueError(f"planar_check must be True or False, got {planar_check!r}")
     n = len(p1)
     s = _check_scores(scores, n)
-    opts = _engine_options(confidence, max_iterations, s, engine_kw)
+    opts = _engine_options(confidence, max_iterations, s, engine_kw, "estimate_relative_pose")
     rng = make_rng(seed)
     need = 5 if solver == "5pt" else 8
     if n < need:
-        return _failure(n, t0, f"{n} correspondences; the {solver} solver needs at least {need}",
+        return _failure(n, t0, f"too few points: {n} correspondences; the {solver} solver needs at least {need}",
                         "too_few_points")
 
     from ransac.geometry import choose_pose, triangulate
@@ -597,8 +638,8 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     info = {"engine": dict(_res_get(res, "info", {}) or {}), "ransac_time_s": t_ransac,
             "threshold_normalised": thr}
     if not res.success or res.model is None:
-        return _failure(n, t0, f"RANSAC found no essential matrix: {res.message}",
-                        stop_reason=res.stop_reason, num_iterations=int(res.num_iterations),
+        return _failure(n, t0, res.message if res.degenerate else f"RANSAC found no essential matrix: {res.message}",
+                        res.degenerate, stop_reason=res.stop_reason, num_iterations=int(res.num_iterations),
                         num_models=int(_res_get(res, "num_models", 0)), info=info)
     E = np.asarray(res.model, dtype=np.float64)
     E = E / np.linalg.norm(E)
@@ -673,7 +714,8 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         return RelativePoseResult(R=R_rot, t=np.zeros(3), E=E, inliers=full, num_inliers=int(full.sum()),
                                   inlier_ratio=float(full.mean()), success=True,
                                   message=f"pure rotation: a rotation explains {rot_ratio:.0%} of the "
-                                          f"{n_inl} essential-matrix inliers (no parallax; t is undetermined)",
+                                          f"{n_inl} essential-matrix inliers (no parallax; t is undetermined; "
+                                          f"{int(full.sum())}/{n} inliers)",
                                   time_s=time.perf_counter() - t0, degenerate="pure_rotation", **common)
 
     # cheirality: of the four decompositions of E, the one with the most inliers in front of both cameras
@@ -685,8 +727,12 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     X1, d1, d2 = triangulate(R, t, x1n[idx], x2n[idx])
     front = (d1 > 0) & (d2 > 0) & np.isfinite(d1) & np.isfinite(d2)
     degenerate = "planar" if h_ratio >= PLANAR_RATIO else None
-    msg = res.message if degenerate is None else (
-        f"planar scene: a homography explains {h_ratio:.0%} of the inliers (pose from E, less reliable)")
+    from ransac.engine import loop_message
+
+    msg = loop_message(res.stop_reason, int(res.num_iterations), opts["max_iterations"], opts["confidence"],
+                       n_inl, n) if degenerate is None else (
+        f"planar scene: a homography explains {h_ratio:.0%} of the inliers (pose from E, less reliable; "
+        f"{n_inl}/{n} inliers)")
     return RelativePoseResult(R=R, t=t / np.linalg.norm(t), E=E, inliers=inl, num_inliers=n_inl,
                               inlier_ratio=n_inl / n, success=True, message=msg,
                               time_s=time.perf_counter() - t0, cheirality_count=int(front.sum()),

@@ -302,7 +302,7 @@ def test_bad_arguments_raise_value_error_naming_them(kw, name):
 
 
 @pytest.mark.parametrize("data, what", [
-    (np.ones(10), "2-D"), (np.ones((10, 3)), "columns"), (np.ones((1, 2)), "at least"),
+    (np.ones(10), "2-D"), (np.ones((10, 3)), "columns"),
     (np.array([[0.0, 1.0], [np.nan, 2.0], [3.0, 4.0]]), "NaN"), (np.array([[0.0, 1.0], [np.inf, 2.0]]), "NaN or inf"),
     ([["a", "b"], ["c", "d"]], "numeric"),
 ])

@@ -88,7 +88,8 @@ def test_prosac_finds_the_model_faster_with_good_scores():
             rec = Recording(LineModel())
             res = ransac(pts, rec, 1.0, sampler=name, scores=scores, max_iterations=30, seed=sd)
             firsts[name].append(_first_all_inlier_sample(rec, inl))
-            hits[name] += angle_error_deg(res.model, line) < 1.0
+            # a search that never drew an all-inlier sample reports no model (success=False): a miss
+            hits[name] += res.success and angle_error_deg(res.model, line) < 1.0
     assert np.median(firsts["prosac"]) * 5 < np.median(firsts["uniform"])
     assert hits["prosac"] >= 18 and hits["prosac"] > hits["uniform"] + 5
 

@@ -53,7 +53,6 @@ def test_named_fields_are_none_without_a_model():
 BAD_CALLS = [
     (lambda: fit_line(np.zeros((10, 3)), 1.0), "points"),
     (lambda: fit_circle([[0.0, 1.0], [np.nan, 2.0], [3.0, 4.0], [1.0, 1.0]], 1.0), "points"),
-    (lambda: fit_circle(np.zeros((2, 2)), 1.0), "points"),
     (lambda: fit_circle(np.random.rand(10, 2), 0.0), "threshold"),
     (lambda: fit_plane(np.random.rand(10, 2), 1.0), "points"),
     (lambda: fit_plane(np.random.rand(10, 3), -1.0), "threshold"),
@@ -63,7 +62,6 @@ BAD_CALLS = [
     (lambda: fit_rigid(np.random.rand(10, 3), np.random.rand(10, 2), 1.0), "dst"),
     (lambda: fit_rigid(np.random.rand(10, 3), np.random.rand(10, 3), 1.0, with_scale="yes"), "with_scale"),
     (lambda: find_homography(np.random.rand(10, 2), np.random.rand(11, 2)), "pts1 and pts2"),
-    (lambda: find_homography(np.random.rand(3, 2), np.random.rand(3, 2)), "pts1"),
     (lambda: find_homography(np.random.rand(10, 2), np.full((10, 2), np.inf)), "pts2"),
     (lambda: find_homography(np.random.rand(10, 2), np.random.rand(10, 2), threshold=float("nan")), "threshold"),
     (lambda: find_homography(np.random.rand(10, 2), np.random.rand(10, 2), residual="l1"), "residual"),
