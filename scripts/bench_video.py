@@ -82,7 +82,7 @@ def ate(gt: np.ndarray, kitti_file: Path) -> float:
 def main() -> int:
     import vo.io
     from vo.cli import main as vo_main
-    from vo.commands.run import slice_sequence
+    from vo.runner import slice_sequence
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sequence")

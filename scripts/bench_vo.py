@@ -14,8 +14,10 @@ Columns: ATE rmse after Sim(3) alignment (m), RPE per frame (m, deg), KITTI t_er
 end (image loading, front end, estimation, trajectory files; no recording, no plot; best of --repeat), and
 cpu_ms: process CPU time per frame of the whole run (all threads, incl. evaluation; best of --repeat), which
 is steadier than fps on a shared machine.
-Goals checked at the end: ours-gt ATE <= 0.5 x opencv-gt ATE; triangulation ATE <= 2 x gt ATE;
->= 30 fps and >= the OpenCV pipeline's fps on 1241x376 frames.
+Goals checked at the end: ours-gt ATE <= 0.5 x opencv-gt ATE; triangulation (window backend) ATE <= 1.5 x
+gt ATE (the frame-to-frame loop's ratio beside it, row "triangulation/none"); >= 30 fps and >= the OpenCV
+pipeline's fps on 1241x376 frames; the window's bundle-adjustment time per call (median, p95) and per
+keyframe.
 
     .venv/bin/python scripts/bench_vo.py                     # all sequences
     .venv/bin/python scripts/bench_vo.py --sequences kitti --repeat 3
@@ -60,7 +62,7 @@ def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, overrides
     """Run the loop once; the row's metrics, fps and process CPU ms per frame (repeats: :func:`merge_repeat`).
 
     ``overrides``: VOConfig fields to set (dict fields such as engine_options are updated, not replaced)."""
-    from vo.commands.run import run_sequence
+    from vo.runner import run_sequence
     from vo.pipeline import VOConfig
 
     cfg = VOConfig(frontend=frontend, scale=scale, estimator=estimator, seed=seed)
@@ -84,6 +86,7 @@ def run_one(seq, estimator: str, scale: str, frontend: str, seed: int, overrides
         "cpu_ms": 1e3 * (time.process_time() - c0) / max(m["frames"], 1),
         "failed": m["counts"]["failed"], "low_parallax": m["counts"]["low_parallax"],
         "pure_rotation": m["counts"]["pure_rotation"], "path_m": ev.get("gt_path_length"),
+        "backend": m["config"].get("backend"), "ba": m.get("backend"),
     }
 
 
@@ -97,7 +100,7 @@ def merge_repeat(row: dict, again: dict) -> None:
 
 def warm_up(seq, frontend: str) -> None:
     """Compile the numba kernels (first call) outside the timed runs."""
-    from vo.commands.run import run_sequence
+    from vo.runner import run_sequence
     from vo.pipeline import VOConfig
 
     with tempfile.TemporaryDirectory(prefix="bench_vo_") as tmp:
@@ -167,6 +170,8 @@ def main(argv=None) -> int:
             if sc == "depth" and not has_depth:
                 continue
             runs.append(("ours", sc))
+            if sc == "triangulation":  # the frame-to-frame loop beside the default window backend
+                runs.append(("ours", "triangulation/none"))
             if args.ab is not None:
                 runs.append(("ours+ab", sc))
         # repeats are interleaved (all configurations once, then again, ...): the host's speed drifts, and
@@ -175,7 +180,11 @@ def main(argv=None) -> int:
         for rep in range(max(args.repeat, 1)):
             for est, sc in runs:
                 over = {**base, **ab} if est == "ours+ab" else base
-                r = run_one(seq, "ours" if est == "ours+ab" else est, sc, args.frontend, args.seed, over)
+                scale, _, backend = sc.partition("/")
+                if backend:
+                    over = {**over, "backend": backend}
+                r = run_one(seq, "ours" if est == "ours+ab" else est, scale, args.frontend, args.seed, over)
+                r["scale"] = sc
                 if (est, sc) in got:
                     merge_repeat(got[(est, sc)], r)
                 else:
@@ -206,12 +215,23 @@ def main(argv=None) -> int:
         if cv and gt and cv["ate"] and gt["ate"] is not None:
             q = gt["ate"] / cv["ate"]
             parts.append(f"ATE ours/opencv (gt scale) = {q:.2f} ({'ok' if q <= 0.5 else 'MISSED'} <= 0.5)")
+        f2f = by.get(("ours", "triangulation/none"))
         if gt and tri and gt["ate"] and tri["ate"] is not None:
             q = tri["ate"] / gt["ate"]
-            parts.append(f"ATE triangulation/gt = {q:.2f} ({'ok' if q <= 2.0 else 'MISSED'} <= 2)")
+            parts.append(f"ATE triangulation ({tri['backend']})/gt = {q:.2f} ({'ok' if q <= 1.5 else 'MISSED'} <= 1.5)")
+            if f2f and f2f["ate"] is not None:
+                parts.append(f"frame-to-frame/gt = {f2f['ate'] / gt['ate']:.2f}")
         if gt and cv:
-            parts.append(f"fps ours {gt['fps']:.1f} vs opencv {cv['fps']:.1f}; CPU ms/frame ours {gt['cpu_ms']:.1f} "
+            parts.append(f"fps ours-gt {gt['fps']:.1f} vs opencv {cv['fps']:.1f}; CPU ms/frame ours {gt['cpu_ms']:.1f} "
                          f"vs opencv {cv['cpu_ms']:.1f}")
+        if tri and cv:
+            ok = tri["fps"] >= 30 and tri["fps"] >= cv["fps"]
+            parts.append(f"fps triangulation ({tri['backend']}) {tri['fps']:.1f} vs opencv {cv['fps']:.1f} "
+                         f"({'ok' if ok else 'MISSED'} >= 30 and >= opencv)")
+        if tri and tri.get("ba"):
+            b = tri["ba"]
+            parts.append(f"BA ms per call median {b['ba_ms_median']} p95 {b['ba_ms_p95']}, per keyframe "
+                         f"{b['ba_ms_per_keyframe']} ({b['calls']} calls, {b['keyframes']} keyframes)")
         print(f"  {name}: " + "; ".join(parts))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))

@@ -9,7 +9,7 @@ least-squares line through the samples of the second half (KiB per frame): flat 
 near zero, i.e. nothing is kept per frame beyond a few numbers.
 
     .venv/bin/python scripts/bench_vo_memory.py                 # drive, 600 frames, triangulation scale
-    .venv/bin/python scripts/bench_vo_memory.py --frames 1200 --scale gt --align-tracks
+    .venv/bin/python scripts/bench_vo_memory.py --frames 1200 --scale gt --no-align-tracks --backend none
 """
 from __future__ import annotations
 
@@ -52,7 +52,9 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=600, help="frames of the drive sequence (default 600)")
     ap.add_argument("--seed", type=int, default=0, help="render seed (default 0)")
     ap.add_argument("--scale", default="triangulation", help="scale mode (default triangulation)")
-    ap.add_argument("--align-tracks", action="store_true", help="KLT with template-anchored alignment")
+    ap.add_argument("--align-tracks", action=argparse.BooleanOptionalAction, default=True,
+                    help="KLT with template-anchored alignment (default, as vo run)")
+    ap.add_argument("--backend", default="auto", help="VO backend: auto (default), window or none")
     ap.add_argument("--no-rerun", action="store_true", help="without the Rerun recording")
     ap.add_argument("--every", type=float, default=0.25, help="sampling period (s)")
     args = ap.parse_args(argv)
@@ -61,13 +63,13 @@ def main(argv=None) -> int:
         return 2
 
     import vo.io
-    from vo.commands.run import run_sequence
+    from vo.runner import run_sequence
     from vo.pipeline import VOConfig
 
     seq = vo.io.open_sequence(synthetic_sequence("drive", args.frames, args.seed))
     cfg = VOConfig(scale=args.scale, seed=0)
-    if args.align_tracks:
-        cfg.frontend_options.update({"align": True})
+    cfg.frontend_options.update({"align": bool(args.align_tracks)})
+    cfg.backend = args.backend
     samples = []  # (frames written, rss MiB)
     stop = threading.Event()
     with tempfile.TemporaryDirectory(prefix="bench_vo_memory_") as tmp:
@@ -94,7 +96,8 @@ def main(argv=None) -> int:
     n = s.metrics["frames"]
     f = np.array([a for a, _ in samples], dtype=float)
     r = np.array([b for _, b in samples])
-    print(f"drive {args.frames} frames (seed {args.seed}), scale {args.scale}, align {args.align_tracks}, "
+    print(f"drive {args.frames} frames (seed {args.seed}), scale {args.scale}, backend {args.backend}, "
+          f"align {args.align_tracks}, "
           f"rerun {not args.no_rerun}: {n} frames in {wall:.0f} s, recording {rrd_mib:.0f} MiB on disk")
     print(f"RSS before the run {rss0:.0f} MiB; peak during it {r.max():.0f} MiB")
     print(f"{'frames written':>15} {'RSS MiB':>8}")

@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import vo.io
-    from vo.commands.run import run_sequence
+    from vo.runner import run_sequence
     from vo.pipeline import VOConfig
     from vo.synthetic.oracle import OracleKLT, world_of
 

@@ -94,7 +94,7 @@ def test_reader_decodes_forward_and_goes_back_when_asked(clip, drive):
 
 
 def test_timestamps_are_the_containers_and_fill_in_as_frames_are_decoded(clip):
-    from vo.commands.run import slice_sequence
+    from vo.runner import slice_sequence
     from vo.io import open_sequence
 
     seq = open_sequence(clip)

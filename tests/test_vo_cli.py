@@ -167,7 +167,7 @@ def test_help_and_a_bad_input_through_a_real_process(tmp_path):
 def test_progress_without_a_tty_prints_plain_lines_about_every_ten_percent():
     import io
 
-    from vo.commands.run import _Progress
+    from vo.runner import _Progress
 
     buf = io.StringIO()  # not a TTY, like a log file or CI output
     bar = _Progress(37, True, buf)
@@ -216,9 +216,9 @@ def test_a_full_disk_mid_run_is_exit_2_and_keeps_the_frames_written(small, tmp_p
 
 
 def test_a_recording_on_a_nearly_full_disk_stops_the_run_cleanly(small, tmp_path, capsys, monkeypatch):
-    import vo.commands.run
+    import vo.runner
 
-    monkeypatch.setattr(vo.commands.run, "MIN_FREE_MIB", 2 ** 40)  # any disk is now nearly full
+    monkeypatch.setattr(vo.runner, "MIN_FREE_MIB", 2 ** 40)  # any disk is now nearly full
     line = _bad(capsys, ["run", str(small), "--out", str(tmp_path / "o"), "-q", "--start", "25", "--max-frames", "10"])
     assert "less than" in line and "MiB free" in line and "after 0 frames" in line
 
@@ -268,7 +268,7 @@ def test_a_malformed_intrinsics_flag_is_exit_2(tmp_path, capsys):
 def test_failed_frame_notes_stop_after_twenty_with_one_line_saying_so():
     import io
 
-    from vo.commands.run import _Progress
+    from vo.runner import _Progress
 
     buf = io.StringIO()
     bar = _Progress(100, True, buf)

@@ -1,4 +1,4 @@
-"""End-to-end behaviour of the VO loop (vo.pipeline + vo.commands.run.run_sequence) on rendered sequences.
+"""End-to-end behaviour of the VO loop (vo.pipeline + vo.runner.run_sequence) on rendered sequences.
 
 The rendered sequence is a short, reduced-size drive (KITTI layout, exact ground truth); runs use no
 recording (tests/test_viz_* and the review tests check recordings) so the file stays fast.
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import shared_data
-from vo.commands.run import run_sequence
+from vo.runner import run_sequence
 from vo.frontend import Matches
 from vo.pipeline import VisualOdometry, VOConfig
 

@@ -1,14 +1,13 @@
 """The windowed loop (vo.tracking.WindowedVO: keyframe map + sliding-window bundle adjustment) end to end
 on a short rendered drive (the default backend of the triangulation scale)."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tests.test_vo_pipeline import FRAMES, InterruptAt, _ate, _path_length, _run  # noqa: F401 (fixtures below)
 from tests.test_vo_pipeline import drive, drive_seq  # noqa: F401
-from vo.commands.run import run_sequence
+from vo.runner import run_sequence
 from vo.pipeline import VOConfig, make_vo
 from vo.tracking import WindowedVO
 

@@ -190,8 +190,9 @@ class LocalBundleAdjuster:
         row = np.searchsorted(job.pids, job.pi)
         err, _ = _errors(self.K, job.T_world_cam, job.X[row], job.ki, job.uv)
         rep.initial_rms_px = _rms(err)
-        T, X = self._solve(job, np.ones(len(job.pi), dtype=bool), job.T_world_cam, job.X,
-                           self.opt.max_iterations)
+        rec, cfg, slot, colmap_ids = self._build(job)
+        self._run(rec, cfg, self.opt.max_iterations)
+        T, X = self._read(rec, job, colmap_ids)
         err, z = _errors(self.K, T, X[row], job.ki, job.uv)
         bad = (err > self.opt.outlier_px) | (z <= 0)
         use = ~bad
@@ -199,7 +200,11 @@ class LocalBundleAdjuster:
             u, c = np.unique(job.pi[use], return_counts=True)
             use &= np.isin(job.pi, u[c >= 2])
             if use.any() and bad.sum() > self.opt.resolve_share * bad.size:
-                T, X = self._solve(job, use, T, X, max(1, self.opt.max_iterations // 2))
+                for r in np.flatnonzero(bad):  # the same problem without them (a point left with one goes)
+                    if rec.exists_point3D(int(colmap_ids[row[r]])):
+                        rec.delete_observation(int(job.ki[r]) + 1, int(slot[r]))
+                self._run(rec, cfg, max(1, self.opt.max_iterations // 2))
+                T, X = self._read(rec, job, colmap_ids, X)
                 err, _ = _errors(self.K, T, X[row], job.ki, job.uv)
         rep.removed = int(bad.sum())
         rep.final_rms_px = _rms(err[use])
@@ -255,40 +260,44 @@ class LocalBundleAdjuster:
         so.num_threads = int(self.opt.num_threads)
         return o
 
-    def _solve(self, job: BundleJob, use: np.ndarray, T_world_cam, X, iterations: int):
-        """One Ceres solve over the observations ``use`` from poses ``T_world_cam`` and points ``X``;
-        returns the new (poses, points) (held poses and unobserved points unchanged)."""
+    def _build(self, job: BundleJob):
+        """The job as a pycolmap Reconstruction (image k + 1 = window keyframe k, its observations in order)
+        and its BundleAdjustmentConfig (gauge poses and intrinsics constant); also each observation's slot
+        in its image and each point's id there."""
         pc = self._pc
         rec = pc.Reconstruction()
         K = self.K
         cam = pc.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
                         params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]], camera_id=1)
         rec.add_camera_with_trivial_rig(cam)
-        ki, pi, uv = job.ki[use], job.pi[use], job.uv[use]
-        pos_in_image = np.empty(len(pi), dtype=np.int64)
+        ki, pi, uv = job.ki, job.pi, job.uv
+        slot = np.empty(len(pi), dtype=np.int64)
         for k in range(len(job.kf_ids)):
             rows = np.flatnonzero(ki == k)
-            pos_in_image[rows] = np.arange(rows.size)
+            slot[rows] = np.arange(rows.size)
             im = pc.Image(name=str(int(job.kf_ids[k])), points2D=pc.Point2DList([pc.Point2D(u) for u in uv[rows]]),
                           camera_id=1, image_id=k + 1)
-            T = _T_cam_world(T_world_cam[k])
+            T = _T_cam_world(job.T_world_cam[k])
             rec.add_image_with_trivial_frame(im, pc.Rigid3d(pc.Rotation3d(T[:3, :3]), T[:3, 3]))
         order = np.argsort(pi, kind="stable")
-        upid, start = np.unique(pi[order], return_index=True)
+        start = np.searchsorted(pi[order], job.pids)
         ends = np.r_[start[1:], order.size]
-        rows_X = np.searchsorted(job.pids, upid)
-        colmap_ids = np.empty(upid.size, dtype=np.int64)
+        colmap_ids = np.empty(job.pids.size, dtype=np.int64)
         TE = pc.TrackElement
-        for j in range(upid.size):
+        for j in range(job.pids.size):
             rr = order[start[j]:ends[j]]
-            colmap_ids[j] = rec.add_point3D(X[rows_X[j]], pc.Track([TE(int(ki[r]) + 1, int(pos_in_image[r]))
-                                                                    for r in rr]))
+            colmap_ids[j] = rec.add_point3D(job.X[j], pc.Track([TE(int(ki[r]) + 1, int(slot[r])) for r in rr]))
         cfg = pc.BundleAdjustmentConfig()
         for k in range(len(job.kf_ids)):
             cfg.add_image(k + 1)
         for k in range(job.nfix):
             cfg.set_constant_rig_from_world_pose(rec.image(k + 1).frame_id)
         cfg.set_constant_cam_intrinsics(1)
+        return rec, cfg, slot, colmap_ids
+
+    def _run(self, rec, cfg, iterations: int) -> None:
+        """One Ceres solve of ``rec`` in place (pyceres.solve, without the GIL, when available)."""
+        pc = self._pc
         opts = self._options(iterations)
         if self._ceres is not None:
             ba = pc.create_default_ceres_bundle_adjuster(opts, cfg, rec)
@@ -300,14 +309,20 @@ class LocalBundleAdjuster:
             self._ceres.solve(so, ba.problem, self._ceres.SolverSummary())
         else:
             pc.create_default_bundle_adjuster(opts, cfg, rec).solve()
-        T_new = np.array(T_world_cam, dtype=np.float64, copy=True)
+
+    def _read(self, rec, job: BundleJob, colmap_ids, X_before=None):
+        """(poses, points) of the job after a solve (points deleted from ``rec`` keep ``X_before``)."""
+        T_new = np.array(job.T_world_cam, dtype=np.float64, copy=True)
         for k in range(job.nfix, len(job.kf_ids)):
             M = np.eye(4)
             M[:3, :4] = rec.image(k + 1).cam_from_world().matrix()
             T_new[k] = _T_cam_world(M)
-        X_new = np.array(X, dtype=np.float64, copy=True)
-        if upid.size:
-            X_new[rows_X] = np.stack([rec.point3D(int(c)).xyz for c in colmap_ids])
+        X_new = np.array(job.X if X_before is None else X_before, dtype=np.float64, copy=True)
+        pts = rec.points3D
+        for j, c in enumerate(colmap_ids):
+            p = pts.get(int(c)) if hasattr(pts, "get") else (pts[int(c)] if int(c) in pts else None)
+            if p is not None:
+                X_new[j] = p.xyz
         return T_new, X_new
 
     def _done(self, rep: BundleReport, t0: float) -> BundleReport:
