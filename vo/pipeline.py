@@ -75,7 +75,6 @@ class VOConfig:
     # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
     skip_motion_prior: bool = True
     rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
-    nonkf_rotation: str = "E"  # rotation of those frames: "E" (with its translation) or "rotation" (rotation-only fit)
     # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
     # keeps the median scene depth (TrackMapScale.depth_prior); False: the last baseline is repeated
     scale_depth_prior: bool = True
@@ -467,8 +466,7 @@ class VisualOdometry:
             return None
         if front.sum() < self.cfg.min_cheirality_ratio * idx.size:
             return None
-        R_use = R if self.cfg.nonkf_rotation == "E" else est.R
-        return R_use, t / max(np.linalg.norm(t), 1e-300)
+        return R, t / max(np.linalg.norm(t), 1e-300)
 
     def _offchain_scale(self, est: PoseEstimate, m: Matches, R, t, gt_pose, depth) -> float | None:
         """Length of kf -> cur for a frame that does not become a keyframe (no state changes)."""
