@@ -75,9 +75,6 @@ class VOConfig:
     # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
     skip_motion_prior: bool = True
     rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
-    # triangulation scale: a pair that no tracked point links to the earlier ones gets the baseline that
-    # keeps the median scene depth (TrackMapScale.depth_prior); False: the last baseline is repeated
-    scale_depth_prior: bool = True
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
     # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
@@ -330,7 +327,6 @@ class VisualOdometry:
         self.rng_offchain = np.random.default_rng(None if self.cfg.seed is None else [int(self.cfg.seed), 1])
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
         self.tri_scale = TrackMapScale()
-        self.tri_scale.depth_prior = bool(self.cfg.scale_depth_prior)
         self.last_scale = 1.0
         self._started = False
         self._initialised = False  # a first pair with enough parallax has been accepted
