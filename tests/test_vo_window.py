@@ -91,3 +91,20 @@ def test_depth_scale_is_metric_with_the_window(drive_seq, tmp_path):
 def test_window_backend_refuses_the_per_pair_scales(drive_seq, scale):
     with pytest.raises(ValueError, match="window backend needs"):
         make_vo(drive_seq.K, drive_seq.image_size, drive_seq.dist, VOConfig(scale=scale, backend="window"))
+
+
+def test_the_two_view_estimator_is_injectable(drive_seq, tmp_path):
+    from vo.pipeline import estimator_for
+
+    calls = []
+    ours = estimator_for(VOConfig())
+
+    def counting(ref, cur, K, scores, rng):
+        calls.append(len(ref))
+        return ours(ref, cur, K, scores, rng)
+
+    s = run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path / "a", rerun=False, max_frames=30,
+                     estimator=counting)
+    run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path / "b", rerun=False, max_frames=30)
+    assert len(calls) >= 10 and s.metrics["frames"] == 30  # every frame from the first pair on asks it
+    assert (tmp_path / "a" / "trajectory_tum.txt").read_text() == (tmp_path / "b" / "trajectory_tum.txt").read_text()

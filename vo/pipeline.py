@@ -294,15 +294,26 @@ def resolve_backend(cfg: VOConfig) -> str:
     return cfg.backend
 
 
+def estimator_for(cfg: VOConfig):
+    """The two-view estimator ``cfg.estimator`` names, as a callable (ref, cur, K, scores, rng) -> PoseEstimate
+    (pixels, X_cur = R X_ref + t): our RANSAC, or the OpenCV baseline."""
+    if cfg.estimator == "opencv":
+        return lambda ref, cur, K, scores, rng: estimate_opencv_baseline(ref, cur, K, cfg)
+    return lambda ref, cur, K, scores, rng: estimate_ours(ref, cur, K, scores, cfg, rng)
+
+
 def make_vo(K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
-            frontend: Frontend | None = None):
-    """The loop ``config.backend`` names: :class:`vo.tracking.WindowedVO` or :class:`VisualOdometry`."""
+            frontend: Frontend | None = None, estimator=None):
+    """The loop ``config.backend`` names: :class:`vo.tracking.WindowedVO` or :class:`VisualOdometry`.
+    ``frontend`` and ``estimator`` (a callable as :func:`estimator_for` returns) replace the configured ones."""
     cfg = config or VOConfig()
     if resolve_backend(cfg) == "window":
         from vo.tracking import WindowedVO
 
-        return WindowedVO(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend)
-    return VisualOdometry(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend)
+        return WindowedVO(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend,
+                          estimator=estimator)
+    return VisualOdometry(K, image_size, dist, cfg, T_world_first=T_world_first, frontend=frontend,
+                          estimator=estimator)
 
 
 class VisualOdometry:
@@ -314,9 +325,10 @@ class VisualOdometry:
     """
 
     def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
-                 frontend: Frontend | None = None):
+                 frontend: Frontend | None = None, estimator=None):
         self.cfg = config or VOConfig()
         self.cfg.validate()
+        self.estimator = estimator or estimator_for(self.cfg)
         self.K = np.asarray(K, dtype=np.float64)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.frontend = frontend or make_frontend(self.cfg.frontend, self.K, self.image_size, dist,
@@ -396,9 +408,7 @@ class VisualOdometry:
         return res
 
     def _estimate(self, m: Matches, rng: np.random.Generator | None = None) -> PoseEstimate:
-        if self.cfg.estimator == "opencv":
-            return estimate_opencv_baseline(m.ref, m.cur, self.K, self.cfg)
-        return estimate_ours(m.ref, m.cur, self.K, m.scores, self.cfg, self.rng if rng is None else rng)
+        return self.estimator(m.ref, m.cur, self.K, m.scores, self.rng if rng is None else rng)
 
     def _points(self, est: PoseEstimate, m: Matches):
         """Triangulated inlier points (keyframe frame, |t| = 1) and their match indices."""

@@ -244,10 +244,12 @@ def _loader(seq, want_depth: bool):
 
 
 def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None = None, rerun: bool = True,
-                 progress: bool = False, frontend=None, write_plot: bool = True, stride: int = 1) -> RunSummary:
+                 progress: bool = False, frontend=None, write_plot: bool = True, stride: int = 1,
+                 estimator=None) -> RunSummary:
     """Run the VO loop over ``seq`` writing all outputs to ``out``; Ctrl-C ends the run cleanly.
 
-    ``frontend`` may replace the configured one (tests inject faulty front ends). An input that ends
+    ``frontend`` and ``estimator`` (see :func:`vo.pipeline.make_vo`) may replace the configured ones
+    (tests inject faulty front ends; benchmarks other two-view estimators, without monkeypatching). An input that ends
     early (a truncated video) stops the run there: the outputs hold the frames done, then VOError.
     """
     from concurrent.futures import ThreadPoolExecutor
@@ -275,7 +277,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     T0 = None
     if has_gt and np.all(np.isfinite(gt[0])):
         T0 = gt[0]
-    vo = make_vo(seq.K, seq.image_size, seq.dist, cfg, T_world_first=T0, frontend=frontend)
+    vo = make_vo(seq.K, seq.image_size, seq.dist, cfg, T_world_first=T0, frontend=frontend, estimator=estimator)
     writer = TrajectoryWriter(paths["trajectory_tum"], paths["trajectory_kitti"])
     rec = None
     if rerun:

@@ -30,7 +30,7 @@ from vo.frontend import Frontend, Matches, make_frontend
 from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
-    estimate_ours, estimate_opencv_baseline
+    estimator_for
 from vo.scale import depth_scale
 
 log = logging.getLogger("vo.tracking")
@@ -105,7 +105,7 @@ class WindowedVO:
     """Keyframe-map VO with sliding-window BA; same interface as :class:`vo.pipeline.VisualOdometry`."""
 
     def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
-                 frontend: Frontend | None = None, options: WindowOptions | None = None):
+                 frontend: Frontend | None = None, options: WindowOptions | None = None, estimator=None):
         import pycolmap
 
         self.cfg = config or VOConfig()
@@ -114,6 +114,7 @@ class WindowedVO:
             raise ValueError(f"the window backend needs scale 'triangulation' or 'depth', got {self.cfg.scale!r}")
         w = options if options is not None else self.cfg.window
         self.opt = w if isinstance(w, WindowOptions) else WindowOptions.from_dict(w)
+        self.estimator = estimator or estimator_for(self.cfg)
         self.K = np.asarray(K, dtype=np.float64)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.frontend = frontend or make_frontend(self.cfg.frontend, self.K, self.image_size, dist,
@@ -309,9 +310,7 @@ class WindowedVO:
         return res
 
     def _estimate(self, m: Matches) -> PoseEstimate:
-        if self.cfg.estimator == "opencv":
-            return estimate_opencv_baseline(m.ref, m.cur, self.K, self.cfg)
-        return estimate_ours(m.ref, m.cur, self.K, m.scores, self.cfg, self.rng)
+        return self.estimator(m.ref, m.cur, self.K, m.scores, self.rng)
 
     def _usable(self, est: PoseEstimate, m: Matches) -> str | None:
         """Why ``est`` cannot give a keyframe pair (None: it can)."""
