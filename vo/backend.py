@@ -41,7 +41,7 @@ class BundleOptions:
     fixed: int = 5
     loss_px: float = 1.0
     outlier_px: float = 1.0
-    max_iterations: int = 10
+    max_iterations: int = 5
     function_tolerance: float = 1e-6
     num_threads: int = 1
     asynchronous: bool = False  # solve on a worker thread, merged at the next solve (see vo.tracking)
