@@ -33,8 +33,9 @@ class BundleOptions:
     scale; ``outlier_px``: reprojection error above which an observation is removed after a solve;
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
     gets half, and only when more than ``resolve_share`` of the observations were removed); ``min_track``:
-    window observations a point needs to take part; ``asynchronous``: the loop solves beside the front end and merges each result when it starts
-    the next solve (so results do not depend on timing)."""
+    window observations a point needs to take part; ``asynchronous``: the loop solves beside the front
+    end and merges each result ``merge_after`` keyframes later (waiting for it if needed, so results do
+    not depend on timing)."""
 
     window: int = 25
     every: int = 3
@@ -44,7 +45,8 @@ class BundleOptions:
     max_iterations: int = 5
     function_tolerance: float = 1e-6
     num_threads: int = 1
-    asynchronous: bool = False  # solve on a worker thread, merged at the next solve (see vo.tracking)
+    asynchronous: bool = False  # solve on a worker thread, merged ``merge_after`` keyframes later (vo.tracking)
+    merge_after: int = 1
     min_track: int = 2  # window observations a point needs to take part
     resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
 

@@ -146,6 +146,7 @@ class WindowedVO:
         self._job = None  # Future of the solve in flight
         self._job_first_free = 0
         self._job_frame = -1
+        self._job_kf = 0  # keyframe count when the solve in flight started
         self._pool = None
 
     def backend_stats(self) -> dict:
@@ -201,6 +202,7 @@ class WindowedVO:
         self._job = self._pool.submit(self.backend.solve_job, job)
         self._job_first_free = int(job.kf_ids[job.nfix])
         self._job_frame = frame
+        self._job_kf = self._kf_count
 
     def _merge_job(self) -> None:
         if self._job is None:
@@ -539,6 +541,9 @@ class WindowedVO:
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
             self._bundle_adjust(res.index)
+            res.T_world_cam = new.T_world_cam.copy()
+        elif self._job is not None and self._kf_count - self._job_kf >= int(self.opt.bundle.merge_after):
+            self._merge_job()
             res.T_world_cam = new.T_world_cam.copy()
         if not self.height.pending:
             self.height.observe(new.T_world_cam, self.map.points)
