@@ -37,9 +37,9 @@ class BundleOptions:
     end and merges each result ``merge_after`` keyframes later (waiting for it if needed, so results do
     not depend on timing)."""
 
-    window: int = 25
+    window: int = 35
     every: int = 3
-    fixed: int = 5
+    fixed: int = 10
     loss_px: float = 1.0
     outlier_px: float = 1.0
     max_iterations: int = 5

@@ -68,7 +68,7 @@ def add_arguments(parser):
                              "scaled on its own); auto (default): window for --scale triangulation/depth, none "
                              "for gt/none")
     parser.add_argument("--window-size", type=int, default=None, metavar="N",
-                        help="keyframes in the bundle-adjustment window (default: 25)")
+                        help="keyframes in the bundle-adjustment window, the oldest 10 held as the gauge (default: 35)")
     parser.add_argument("--ba-every", type=int, default=None, metavar="N",
                         help="bundle-adjust the window after every N keyframes (default: 3)")
     parser.add_argument("--intrinsics", default=None, metavar="CALIB",
@@ -112,8 +112,8 @@ def main(args) -> int:
             if value < 1:
                 raise VOError(f"{flag} must be at least 1, got {value}")
             window[key] = value
-    if args.window_size is not None and args.window_size < 6:
-        raise VOError(f"--window-size must be at least 6 (5 keyframes are the gauge), got {args.window_size}")
+    if args.window_size is not None and args.window_size < 11:
+        raise VOError(f"--window-size must be at least 11 (10 keyframes are the gauge), got {args.window_size}")
     if args.backend == "window" and args.scale not in ("triangulation", "depth"):
         raise VOError(f"--backend window needs --scale triangulation or depth (--scale {args.scale} runs frame "
                       "to frame: --backend none)")
