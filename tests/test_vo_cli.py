@@ -277,3 +277,38 @@ def test_failed_frame_notes_stop_after_twenty_with_one_line_saying_so():
     lines = buf.getvalue().splitlines()
     assert len(lines) == 21 and lines[19] == "frame 19: failed: too few inliers"
     assert "metrics.json" in lines[20]
+
+
+def test_summary_gives_no_kitti_rate_on_a_path_shorter_than_100_m(small, tmp_path, capsys):
+    """The devkit's segments are 100..800 m: a short run says n/a (with its path length) instead of a
+    per-100-m rate from a few metres; the short-segment variant stays in metrics.json under 'kitti'."""
+    import json
+
+    out = tmp_path / "out"
+    assert main(["run", str(small), "--out", str(out), "--start", "25", "--max-frames", "10", "--seed", "3",
+                 "--no-rerun"]) == 0
+    text = capsys.readouterr().out
+    kitti_line = next(ln for ln in text.splitlines() if ln.startswith("KITTI"))
+    m = json.loads((out / "metrics.json").read_text())
+    path = m["evaluation"]["gt_path_length"]
+    assert path < 100
+    assert f"n/a (path {path:.3g} m < 100 m)" in kitti_line
+    assert "deg/100m" not in kitti_line
+    kd = m["evaluation"]["kitti_devkit"]
+    assert kd["t_err_pct"] is None and kd["r_err_deg_per_100m"] is None and kd["n_segments"] == 0
+    assert m["evaluation"]["kitti"]["lengths"] == "scaled_to_path"  # today's figure, kept and labelled
+
+
+def test_summary_speed_gives_processing_rate_and_whole_command_wall_time(small, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "out"
+    assert main(["run", str(small), "--out", str(out), "--start", "25", "--max-frames", "5", "--seed", "3"]) == 0
+    text = capsys.readouterr().out
+    m = json.loads((out / "metrics.json").read_text())
+    speed = next(ln for ln in text.splitlines() if ln.startswith("speed"))
+    assert "processing" in speed and "; wall " in speed and "(start-up " in speed
+    # wall covers the start-up, the frame loop, the recording's close and the plot
+    assert m["wall_s"] >= m["startup_s"] + m["elapsed_s"]
+    assert m["startup_s"] >= m["warmup_s"] >= 0
+    assert "r_err" not in next(ln for ln in text.splitlines() if ln.startswith("KITTI"))

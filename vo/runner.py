@@ -198,7 +198,7 @@ class RunSummary:
         rows += [
             ("frames", f"{m['frames']}  tracked {c['tracked']}  failed {c['failed']}  low parallax "
                        f"{c['low_parallax']}  pure rotation {c['pure_rotation']}  keyframes {c['keyframes']}"),
-            ("speed", f"{m['fps']:.1f} fps end to end ({m['elapsed_s']:.2f} s)"),
+            ("speed", _speed_text(m)),
             ("scale", m["scale_mode"]),
         ]
         ev = m.get("evaluation")
@@ -210,9 +210,13 @@ class RunSummary:
             if tr and ro:
                 rows.append(("RPE", f"{tr.get('rmse', float('nan')):.4g} m, {ro.get('rmse', float('nan')):.4g} deg "
                                     f"rmse per frame"))
-            k = ev.get("kitti", {})
-            if k.get("t_err_pct") is not None:
-                rows.append(("KITTI", f"t_err {k['t_err_pct']:.3g} %  r_err {k['r_err_deg_per_100m']:.3g} deg/100m"))
+            k = ev.get("kitti_devkit")
+            if k is not None:  # only the devkit's 100..800 m segments: no per-100-m rate from a few metres
+                if k.get("t_err_pct") is not None:
+                    rows.append(("KITTI", f"t_err {k['t_err_pct']:.3g} %  r_err {k['r_err_deg_per_100m']:.3g} "
+                                          f"deg/100m ({k['n_segments']} devkit segments of 100..800 m)"))
+                else:
+                    rows.append(("KITTI", f"n/a ({k.get('na') or 'no 100 m segment'})"))
         else:
             rows.append(("ATE", m.get("evaluation_note", "no ground truth")))
         if self.interrupted:
@@ -221,6 +225,29 @@ class RunSummary:
             rows.append((name, str(p)))
         w = max(len(r[0]) for r in rows)
         return "\n".join(f"{k.ljust(w)}  {v}" for k, v in rows)
+
+
+def process_age_s() -> float:
+    """Seconds since this process started (Linux /proc; 0.0 where that cannot be read): the interpreter's
+    start and imports before a command's main() belong to its wall time."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = float(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _speed_text(m: dict) -> str:
+    """"processing X fps; wall Y s (start-up Z s)": the VO loop's rate, and the whole command's time."""
+    text = f"processing {m['fps']:.1f} fps ({m['frames']} frames in {m['elapsed_s']:.2f} s)"
+    if m.get("wall_s") is not None:
+        text += f"; wall {m['wall_s']:.2f} s"
+        if m.get("startup_s") is not None:
+            text += f" (start-up {m['startup_s']:.2f} s)"
+    return text
 
 
 def _loader(seq, want_depth: bool):
@@ -245,13 +272,19 @@ def _loader(seq, want_depth: bool):
 
 def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None = None, rerun: bool = True,
                  progress: bool = False, frontend=None, write_plot: bool = True, stride: int = 1,
-                 estimator=None) -> RunSummary:
+                 estimator=None, t_command: float | None = None) -> RunSummary:
     """Run the VO loop over ``seq`` writing all outputs to ``out``; Ctrl-C ends the run cleanly.
 
     ``frontend`` and ``estimator`` (see :func:`vo.pipeline.make_vo`) may replace the configured ones
     (tests inject faulty front ends; benchmarks other two-view estimators, without monkeypatching). An input that ends
     early (a truncated video) stops the run there: the outputs hold the frames done, then VOError.
+
+    ``t_command`` (``time.perf_counter()`` when the command began; default: this call) starts the wall clock:
+    metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (until the
+    first frame: opening the input and the recording, and ``warmup_s`` of numba warm-up) and ``elapsed_s`` /
+    ``fps`` (the frame loop alone).
     """
+    t0_wall = time.perf_counter() if t_command is None else float(t_command)
     from concurrent.futures import ThreadPoolExecutor
 
     from vo.errors import InputEnded, VOError
@@ -306,9 +339,10 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     cv_threads_before = cv2.getNumThreads()
     if cfg.cv_threads is not None:
         cv2.setNumThreads(int(cfg.cv_threads))
-    startup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
+    warmup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
     bar = _Progress(n, progress)
     t_start = time.perf_counter()
+    startup_s = t_start - t0_wall
     held = {}  # frame index -> (image, i) of provisional frames (see VisualOdometry.take_released)
 
     def emit(r, img, i):
@@ -396,6 +430,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     done = len(poses)
     metrics = _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted)
     metrics["startup_s"] = startup_s
+    metrics["warmup_s"] = warmup_s
     if hasattr(vo, "backend_stats"):
         metrics["backend"] = vo.backend_stats()
     ev = None
@@ -420,10 +455,11 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         except OSError as exc:
             write_error = write_error or exc
     try:
-        with open(paths["metrics"], "w") as f:
-            json.dump(metrics, f, indent=1)
         if write_plot and done >= 1 and write_error is None:
             _plot(seq, cfg, ev, np.array(poses), timestamps[:done], paths["plot"])
+        metrics["wall_s"] = time.perf_counter() - t0_wall  # all but writing metrics.json and the table
+        with open(paths["metrics"], "w") as f:
+            json.dump(metrics, f, indent=1)
     except OSError as exc:
         write_error = write_error or exc
     if write_error is not None:

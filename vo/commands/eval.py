@@ -135,14 +135,23 @@ def format_table(m: dict, gt_desc: str, est_desc: str) -> str:
     lines.append(f"{'':<30}RPE over {rp['n_pairs']} pairs ({'all' if rp['all_pairs'] else 'consecutive'}, "
                  f"chosen on the {'estimate' if rp['pairs_from'] == 'est' else 'ground truth'})"
                  + ("" if rp["n_pairs"] else ": delta is longer than the trajectory"))
-    k = m["kitti"]
     lines.append("")
-    if k["t_err_pct"] is None:
-        lines.append("KITTI segments: no figure")
-    else:
-        lines.append(f"KITTI segments: t_err {k['t_err_pct']:.4g} %, r_err {k['r_err_deg_per_100m']:.4g} deg/100 m "
-                     f"over {k['n_segments']} segments")
-    lines.append(f"  note: {k['note']}")
+    kd = m.get("kitti_devkit")
+    if kd is not None:
+        if kd["t_err_pct"] is None:
+            lines.append(f"KITTI (devkit 100..800 m): n/a ({kd.get('na')})")
+        else:
+            lines.append(f"KITTI (devkit 100..800 m): t_err {kd['t_err_pct']:.4g} %, r_err "
+                         f"{kd['r_err_deg_per_100m']:.4g} deg/100 m over {kd['n_segments']} segments")
+    k = m["kitti"]
+    if k.get("lengths") == "scaled_to_path" or kd is None:
+        label = "KITTI short segments (scaled to the path)" if k.get("lengths") == "scaled_to_path" else "KITTI segments"
+        if k["t_err_pct"] is None:
+            lines.append(f"{label}: no figure")
+        else:
+            lines.append(f"{label}: t_err {k['t_err_pct']:.4g} %, r_err {k['r_err_deg_per_100m']:.4g} deg/100 m "
+                         f"over {k['n_segments']} segments")
+        lines.append(f"  note: {k['note']}")
     sd = m["scale_drift"]
     if sd["ratio_last_to_first"] is not None:
         lines.append(f"scale drift: est/GT distance first quarter {sd['first_quarter']:.4g}, last quarter "

@@ -90,6 +90,11 @@ def add_arguments(parser):
 def main(args) -> int:
     import math
     import sys
+    import time
+
+    from vo.runner import process_age_s
+
+    t_command = time.perf_counter() - process_age_s()  # the wall clock starts with the process
 
     from vo.errors import VOError
     from vo.pipeline import VOConfig
@@ -128,7 +133,7 @@ def main(args) -> int:
     if args.frontend == "klt":
         cfg.frontend_options = {**cfg.frontend_options, "align": args.align_tracks is not False}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
-                           rerun=not args.no_rerun, progress=not args.quiet)
+                           rerun=not args.no_rerun, progress=not args.quiet, t_command=t_command)
     if not args.quiet:
         print(summary.table())
     return 130 if summary.interrupted else 0

@@ -16,7 +16,7 @@ from vo.transforms import invert_pose, rotation_angle
 
 __all__ = [
     "statistics", "ate_errors", "ate", "rpe_pairs", "rpe_errors", "rpe", "kitti_segment_errors",
-    "kitti_metric", "scale_drift", "match_trajectories", "evaluate", "evaluate_detailed",
+    "kitti_metric", "kitti_devkit_metric", "scale_drift", "match_trajectories", "evaluate", "evaluate_detailed",
     "EvaluationResult", "KITTI_LENGTHS",
 ]
 
@@ -234,6 +234,29 @@ def kitti_metric(gt: Trajectory, est: Trajectory, lengths=None, step: int = KITT
     return out
 
 
+def kitti_devkit_metric(gt: Trajectory, est: Trajectory, step: int = KITTI_STEP) -> dict:
+    """The KITTI figure as the devkit defines it: only segments of 100..800 m (those that fit the path).
+
+    Unlike :func:`kitti_metric`, lengths are never scaled to a short path: below 100 m of GT path there
+    is no segment, ``t_err_pct`` / ``r_err_deg_per_100m`` are None and ``na`` says why (e.g.
+    "path 52 m < 100 m"), so a summary never shows a per-100-m rate computed from a few metres.
+    """
+    out = kitti_metric(gt, est, KITTI_LENGTHS, step)
+    out["lengths"] = "devkit"
+    out["na"] = None
+    gt_length = out["gt_path_length"]
+    out["segment_lengths"] = [L for L in out["segment_lengths"] if L <= gt_length]
+    if out["t_err_pct"] is None:
+        out["na"] = (f"path {gt_length:.3g} m < {KITTI_LENGTHS[0]:.0f} m" if gt_length < KITTI_LENGTHS[0]
+                     else f"no {KITTI_LENGTHS[0]:.0f} m segment fits")
+        out["note"] = (f"KITTI devkit segments 100..800 m: none fits ({out['na']}); the short-segment variant "
+                       "(lengths scaled to the path) is under 'kitti' (lengths: scaled_to_path)")
+    else:
+        out["note"] = ("KITTI devkit segment lengths 100..800 m (those the path holds: "
+                       f"{_fmt_lengths(out['segment_lengths'])} m), start frames every {int(step)} frames")
+    return out
+
+
 # ------------------------------------------------------------------------------- scale drift
 def scale_drift(gt: Trajectory, est: Trajectory) -> dict:
     """Ratio of estimated to GT path length per quarter of the run (steps between matched poses).
@@ -361,15 +384,21 @@ def evaluate_detailed(gt: Trajectory, est: Trajectory, align: str = "sim3", *, d
         "ate_rot_deg": statistics(ate_rotation_errors_deg(g, e_al)),
         "rpe": rpe(g, e_al, delta, delta_unit, rpe_all_pairs, rpe_pairs_from),
         "kitti": kitti_metric(g, e_al, kitti_lengths),
+        "kitti_devkit": kitti_devkit_metric(g, e_al),
         "scale_drift": scale_drift(g, e_al),
         "gt_path_length": g.path_length(),
         "est_path_length": e_al.path_length(),
         "ate_errors": [float(x) for x in errs],
     }
-    if align in ("se3", "origin", "none"):
-        metrics["kitti"]["note"] += "; estimate not scale-corrected (alignment %s)" % align
-    else:
-        metrics["kitti"]["note"] += "; computed on the %s-aligned estimate" % align
+    # "kitti" keeps its meaning (read by vo.batch, scripts/bench_vo.py): devkit lengths on paths of 800 m
+    # or more, lengths scaled to the path below; "lengths" says which. "kitti_devkit" never scales.
+    metrics["kitti"]["lengths"] = "devkit" if g.path_length() >= KITTI_LENGTHS[-1] or kitti_lengths is not None \
+        else "scaled_to_path"
+    for key in ("kitti", "kitti_devkit"):
+        if align in ("se3", "origin", "none"):
+            metrics[key]["note"] += "; estimate not scale-corrected (alignment %s)" % align
+        else:
+            metrics[key]["note"] += "; computed on the %s-aligned estimate" % align
     return EvaluationResult(metrics, g, e_al)
 
 
