@@ -5,6 +5,7 @@ RecordingLogger and a TrajectoryWriter exactly as the pipeline does, then review
 """
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -356,3 +357,49 @@ def test_an_unwritable_recording_path_is_an_os_error_naming_it(tmp_path):
         RecordingLogger(blocker / "recording.rrd", K=K, image_size=SIZE, sequence_name="x")
     with pytest.raises(OSError, match="recording"):
         RecordingLogger(tmp_path, K=K, image_size=SIZE, sequence_name="x")  # a directory, not a file
+
+
+def _vo_review(argv, capsys):
+    from vo.cli import main as vo_main
+
+    code = vo_main(["review", *argv])
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_vo_review_of_a_good_run_folder_is_exit_0_with_a_one_line_verdict(good_run, capsys):
+    rrd, _, _ = good_run
+    code, out, _ = _vo_review([str(rrd.parent), "--no-verify"], capsys)
+    assert code == 0
+    assert out.strip().splitlines()[-1].startswith("review OK: ")
+    assert "[PASS] poses match trajectory" in out  # trajectory_tum.txt of the folder was compared
+    code, out, _ = _vo_review([str(rrd), "--no-verify", "-q"], capsys)  # a .rrd path, verdict only
+    assert code == 0 and len(out.strip().splitlines()) == 1
+
+
+def test_vo_review_with_a_failing_check_is_exit_1_naming_it(good_run, tmp_path, capsys):
+    rrd, tum, _ = good_run
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(rrd, run / "recording.rrd")
+    traj = read_tum(tum)
+    traj.poses[3, :3, 3] += 0.5  # the written trajectory no longer says what the recording shows
+    write_tum(run / "trajectory_tum.txt", traj)
+    code, out, _ = _vo_review([str(run), "--no-verify"], capsys)
+    assert code == 1
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("review FAILED: ") and "poses match trajectory" in last
+
+
+@pytest.mark.parametrize("case", ["no such path", "folder without recording", "not a recording"])
+def test_vo_review_of_bad_input_is_exit_2_with_one_line(tmp_path, capsys, case):
+    target = tmp_path / "run"
+    if case != "no such path":
+        target.mkdir()
+    if case == "not a recording":
+        (target / "recording.rrd").write_bytes(b"this is not a rerun file\n" * 10)
+    code, out, err = _vo_review([str(target), "--no-verify"], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err
+    assert str(target) in lines[0]

@@ -1,4 +1,4 @@
-"""Command line: ``python -m vo run|eval|synth|batch|compare``.
+"""Command line: ``python -m vo run|eval|synth|batch|compare|review``.
 
 Each subcommand lives in ``vo/commands/<name>.py`` and provides
 ``HELP`` (one line), ``add_arguments(parser)`` and ``main(args) -> int``.
@@ -12,7 +12,7 @@ import sys
 
 from vo.errors import VOError
 
-COMMANDS = ("run", "eval", "synth", "batch", "compare")
+COMMANDS = ("run", "eval", "synth", "batch", "compare", "review")
 
 DESCRIPTION = """\
 Monocular visual odometry on our own RANSAC (five-point essential matrix).

@@ -12,6 +12,7 @@ command shipped with rerun-sdk (as ``python -m rerun rrd verify FILE``) and repo
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import warnings
@@ -22,7 +23,8 @@ import numpy as np
 
 from vo.errors import VOError
 
-__all__ = ["ReviewReport", "Check", "review_recording", "run_rrd_verify", "RecordingReviewError"]
+__all__ = ["ReviewReport", "Check", "review_recording", "run_rrd_verify", "RecordingReviewError", "screenshot",
+           "resolve_run_paths"]
 
 _GREEN_MIN_G = 150  # keypoint colour classes: inliers are logged green, outliers red
 
@@ -626,3 +628,106 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
         rep.verify_ok, rep.verify_output = ok_v, out
         checks.append(Check("rrd verify", ok_v, "rerun rrd verify: " + (out or "no output")))
     return rep
+
+
+# ------------------------------------------------------------------------------ run folders
+def resolve_run_paths(target) -> tuple[Path, Path | None]:
+    """(recording, trajectory_tum or None) for a run folder (``recording.rrd`` and ``trajectory_tum.txt``
+    in it) or a ``.rrd`` path (the TUM file next to it, if any); RecordingReviewError naming what is missing."""
+    p = Path(target)
+    if not p.exists():
+        raise RecordingReviewError(f"{p}: does not exist (expected a run folder or a .rrd recording)")
+    if p.is_dir():
+        rrd = p / "recording.rrd"
+        if not rrd.is_file():
+            raise RecordingReviewError(f"{p}: no recording.rrd in this run folder (was it run with --no-rerun?)")
+    else:
+        rrd = p
+    tum = rrd.parent / "trajectory_tum.txt"
+    return rrd, (tum if tum.is_file() else None)
+
+
+# ------------------------------------------------------------------------------ headless screenshot
+def _free_local_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sk:
+        sk.bind(("127.0.0.1", 0))
+        return sk.getsockname()[1]
+
+
+def screenshot(rrd: Path, png: Path, size: str = "1600x900", timeout: float = 120.0) -> tuple[bool, str, list[str]]:
+    """Render ``rrd`` with the headless Rerun viewer at its last frame into ``png``.
+
+    Returns (ok, message, view_reports): the viewer's own warnings/errors per view (what failed
+    to visualize), which a reviewer would see as error badges.
+    """
+    import tempfile
+    import time
+
+    env = dict(os.environ)
+    lvp = Path("/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+    if lvp.is_file() and "VK_ICD_FILENAMES" not in env and not Path("/dev/dri").exists():
+        env["VK_ICD_FILENAMES"] = str(lvp)  # no GPU: Mesa's software Vulkan (lavapipe)
+    env.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    png = Path(png).resolve()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    port = _free_local_port()
+    cmd = [sys.executable, "-m", "rerun", "--headless", "--bind", "127.0.0.1", "--port", str(port),
+           "--hide-welcome-screen", "--window-size", size]
+    log = tempfile.TemporaryFile(mode="w+")  # the viewer logs a lot: a pipe could fill and block it
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True, env=env)
+    try:
+        from rerun.experimental import ViewerClient
+
+        deadline = time.monotonic() + timeout
+        client = None
+        while client is None:
+            if proc.poll() is not None:
+                log.seek(0)
+                err = [ln for ln in log.read().splitlines() if "panicked" in ln or "rror" in ln]
+                return False, f"headless viewer exited ({proc.returncode}): {'; '.join(err[:3])}", []
+            try:
+                client = ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+                client.get_state()
+            except Exception:
+                client = None
+                if time.monotonic() > deadline:
+                    return False, "headless viewer did not start", []
+                time.sleep(0.5)
+        client.open(str(Path(rrd).resolve()))
+        while client.get_state().loading and time.monotonic() < deadline:
+            time.sleep(0.5)
+        state = client.get_state()
+        last = None
+        for rec in state.recordings:
+            for tl in rec.timelines:
+                if tl.name == "frame" and tl.end is not None:
+                    last = tl.end
+        if last is not None:
+            client.set_time("frame", sequence=int(last), play_state="paused")
+        time.sleep(8.0)  # let the start-up notifications fade and the views settle
+        client.save_screenshot(str(png))
+        reports = [f"{v.name}: {r.severity}: {r.summary}" for v in client.get_state().views for r in v.reports]
+        return png.is_file(), f"screenshot of frame {last} written to {png}", reports
+    except Exception as exc:
+        return False, f"headless viewer failed ({exc})", []
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+        log.close()
+
+
+def screenshot_lines(rrd, png, size: str = "1600x900") -> tuple[bool, list[str]]:
+    """:func:`screenshot`, as (ok, lines to print): ok is False when the viewer failed or a view reports an
+    error (a reviewer would see an error badge instead of the data)."""
+    ok, msg, reports = screenshot(Path(rrd), Path(png), size)
+    lines = [msg] + [f"viewer report: {r}" for r in reports]
+    ok = ok and not any(": error: " in r for r in reports)
+    lines.append(f"viewer: {'no view reports an error' if ok else 'FAILED'}")
+    return ok, lines
