@@ -171,3 +171,41 @@ def test_a_run_folders_own_metrics_json_is_not_overwritten(tmp_path, capsys):
     assert json.loads((tmp_path / "metrics.json").read_text()) == {"fps": 12.0}
     assert json.loads((tmp_path / "metrics_eval.json").read_text())["n_matched"] == 60
     assert (tmp_path / "trajectory_eval.png").is_file() and not (tmp_path / "trajectory.png").exists()
+
+
+def test_plot_has_time_series_and_error_against_distance_panels_that_show_centimetres():
+    """A 0.05 m error on a ~60 m drive is invisible in the top view: the x/y/z-against-time and the
+    error-against-distance panels (each on its own scale) show it."""
+    from vo.eval.plot import estimate_label, trajectory_figure
+
+    gt = drive()
+    P = gt.poses.copy()
+    P[:, 0, 3] += 0.05  # 5 cm sideways all along
+    est = Trajectory(gt.timestamps, P)
+    errors = np.linalg.norm(est.positions - gt.positions, axis=1)
+    fig = trajectory_figure(gt, est, "t", errors=errors, est_label=estimate_label("sim3", 0.247))
+    axes = fig.get_axes()
+    assert len(axes) == 5  # top view, x, y, z against time, error against distance
+    top, ax_x, err = axes[0], axes[1], axes[4]
+    assert top.get_aspect() == 1.0
+    labels = [ln.get_label() for ln in top.get_lines() if not ln.get_label().startswith("_")]
+    assert labels[:2] == ["ground truth", "estimate (aligned: sim3, scale 0.247)"]
+    assert "distance travelled" in err.get_xlabel()
+    assert err.get_xlim()[1] == pytest.approx(gt.path_length())
+    assert err.get_ylim()[0] == 0 and err.get_ylim()[1] < 0.1  # the 5 cm fill the panel
+    assert "time" in axes[3].get_xlabel()
+    fig.canvas.draw()  # apply the equal aspect
+    lo, hi = ax_x.get_ylim()
+    top_lo, top_hi = top.get_xlim()
+    assert hi - lo < 0.2 * (top_hi - top_lo)  # x on its own scale, not the equal-axes box of the drive
+
+
+def test_plot_without_ground_truth_says_the_unit_is_the_first_baseline():
+    from vo.eval.plot import RELATIVE, trajectory_figure
+
+    fig = trajectory_figure(None, drive(), "t", est_label="estimate", unit=RELATIVE)
+    axes = fig.get_axes()
+    assert len(axes) == 4  # no error panel without ground truth
+    assert axes[0].get_xlabel().endswith("[units of the first baseline]")
+    assert "aligned" not in " ".join(ln.get_label() for ln in axes[0].get_lines())
+    assert "[m]" not in " ".join(a.get_ylabel() for a in axes)

@@ -574,15 +574,20 @@ def _evaluate(seq, gt, poses, timestamps, metrics):
 
 
 def _plot(seq, cfg, ev, poses, timestamps, path):
-    from vo.eval.plot import plot_trajectories
+    from vo.eval.plot import METRIC, RELATIVE, estimate_label, plot_trajectories
     from vo.trajectory import Trajectory
 
     title = f"{seq.name}: {cfg.frontend}, scale {cfg.scale}"
     try:
         if ev is not None:
-            plot_trajectories(ev.gt, ev.est_aligned, path, title=title + " (sim3-aligned)",
-                              errors=ev.metrics["ate_errors"])
+            al = ev.metrics["alignment"]
+            plot_trajectories(ev.gt, ev.est_aligned, path,
+                              title=title + f", ATE RMSE {ev.metrics['ate']['rmse']:.3g} m",
+                              errors=ev.metrics["ate_errors"], est_label=estimate_label(al["mode"], al["scale"]))
         else:
-            plot_trajectories(None, Trajectory(timestamps, poses), path, title=title)
+            # no ground truth aligns it: metric only where the scale mode measures metres
+            unit = METRIC if cfg.scale in ("gt", "depth") else RELATIVE
+            plot_trajectories(None, Trajectory(timestamps, poses), path, title=title + " (no ground truth)",
+                              est_label="estimate", unit=unit)
     except Exception as exc:  # a plot must never lose the run's other outputs
         print(f"warning: could not write {path}: {exc}", file=sys.stderr)

@@ -234,12 +234,12 @@ def main(args) -> int:
     print(format_table(m, f"{gt_path} ({gt_fmt}, {len(gt)} poses{gt_note})", f"{est_path} ({est_fmt}, {len(est)} poses)"))
     written = [str(json_path)]
     if not args.no_plot:
-        from vo.eval.plot import plot_trajectories
+        from vo.eval.plot import estimate_label, plot_trajectories
 
         title = (f"{est_path.name} vs {gt_path.name}: ATE RMSE {m['ate']['rmse']:.3g} m "
                  f"({args.align}, scale {m['scale']:.3g})")
-        png = plot_trajectories(res.gt, res.est_aligned, png_path, title=title,
-                                errors=m["ate_errors"])
+        png = plot_trajectories(res.gt, res.est_aligned, png_path, title=title, errors=m["ate_errors"],
+                                est_label=estimate_label(args.align, m["scale"]))
         written.append(str(png))
     print("wrote " + ", ".join(written))
     return 0
