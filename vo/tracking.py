@@ -31,7 +31,8 @@ from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
     estimator_for
-from vo.scale import depth_scale
+from vo.scale import depth_scale, parallax_deg
+from vo.triangulation import triangulate_pair, triangulate_tracks
 
 log = logging.getLogger("vo.tracking")
 log.addHandler(logging.NullHandler())
@@ -372,9 +373,9 @@ class WindowedVO:
             return res
         inl = np.flatnonzero(est.inliers)
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        X, d1, d2 = _triangulate_pair(est.R, t, _normalise(m.ref[inl], self.K), _normalise(m.cur[inl], self.K))
+        X, d1, d2 = triangulate_pair(est.R, t, _normalise(m.ref[inl], self.K), _normalise(m.cur[inl], self.K))
         good = (d1 > 0) & (d2 > 0) & np.isfinite(X).all(axis=1)
-        good &= self._parallax_deg(X, _pose(est.R, t)) >= self.opt.tri_min_parallax_deg
+        good &= parallax_deg(X, est.R, t) >= self.opt.tri_min_parallax_deg
         if good.sum() < self.opt.init_min_points:
             res.status, res.T_world_cam = "low_parallax", kf.T_world_cam.copy()
             res.message = (f"low parallax ({good.sum()} points of >= {self.opt.tri_min_parallax_deg} deg < "
@@ -594,35 +595,11 @@ class WindowedVO:
         log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
 
     def _triangulate_new(self) -> int:
-        """Triangulate the newest keyframe's tracks that have no point from the oldest window keyframe on each
-        track; returns the newest keyframe's map points afterwards. Also records the scene's median depth."""
-        win = self.map.window(self.opt.bundle.window)
-        kfs = self.map.keyframes
-        b = len(kfs) - 1
-        oldest = b - (len(win) - 1)
-        new = kfs[b]
-        cand = np.flatnonzero((new.pid < 0) & (new.prev >= 0))
-        if cand.size:
-            pos, idx = self.map.track_origin(b, cand, oldest)
-            T_b_world = _inv(new.T_world_cam)
-            for a in np.unique(pos):
-                if a == b:
-                    continue
-                sel = pos == a
-                A = kfs[a]
-                T_b_a = T_b_world @ A.T_world_cam
-                xa = _normalise(A.uv[idx[sel]], self.K)
-                xb = _normalise(new.uv[cand[sel]], self.K)
-                X, da, db = _triangulate_pair(T_b_a[:3, :3], T_b_a[:3, 3], xa, xb)
-                ok = (da > 0) & (db > 0) & np.isfinite(X).all(axis=1)
-                ok &= self._parallax_deg(X, T_b_a) >= self.opt.tri_min_parallax_deg
-                Xb = X @ T_b_a[:3, :3].T + T_b_a[:3, 3]
-                ok &= self._reproj_ok(X, xa) & self._reproj_ok(Xb, xb)
-                if not ok.any():
-                    continue
-                Xw = X[ok] @ A.T_world_cam[:3, :3].T + A.T_world_cam[:3, 3]
-                pids = self.map.add_points(Xw)
-                self.map.attach_track(b, cand[sel][ok], pids, a)
+        """New points on the newest keyframe's tracks (:func:`vo.triangulation.triangulate_tracks`); returns
+        the newest keyframe's map points afterwards and records the scene's median depth there."""
+        triangulate_tracks(self.map, self.K, len(self.map.window(self.opt.bundle.window)),
+                           min_parallax_deg=self.opt.tri_min_parallax_deg, max_error_px=self.opt.tri_max_error_px)
+        new = self.map.last
         have = new.pid >= 0
         if have.any():
             Xw, _ = self.map.point_positions(new.pid[have])
@@ -632,18 +609,6 @@ class WindowedVO:
                 self._median_depth = float(np.median(z[z > 0]))
         return int(have.sum())
 
-    def _parallax_deg(self, X_a: np.ndarray, T_b_a: np.ndarray) -> np.ndarray:
-        c_b = -T_b_a[:3, :3].T @ T_b_a[:3, 3]  # camera b's centre in frame a
-        r1, r2 = X_a, X_a - c_b
-        cos = np.einsum("ij,ij->i", r1, r2) / np.maximum(np.linalg.norm(r1, axis=1) * np.linalg.norm(r2, axis=1),
-                                                         1e-300)
-        return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-    def _reproj_ok(self, Xc: np.ndarray, xn: np.ndarray) -> np.ndarray:
-        f = 0.5 * (self.K[0, 0] + self.K[1, 1])
-        uv = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-12)
-        return np.linalg.norm(uv - xn, axis=1) * f < self.opt.tri_max_error_px
-
     def _points_of(self, kf, cap: int | None = None) -> np.ndarray | None:
         cap = cap or self.cfg.max_points_world
         have = kf.pid[kf.pid >= 0]
@@ -651,16 +616,6 @@ class WindowedVO:
             return None
         X, _ = self.map.point_positions(have[:: max(1, have.size // cap)])
         return X
-
-
-def _triangulate_pair(R, t, x1, x2):
-    from ransac.geometry import triangulate
-
-    if len(x1) == 0:
-        z = np.zeros(0)
-        return np.zeros((0, 3)), z, z.copy()
-    X, d1, d2 = triangulate(R, np.asarray(t, dtype=np.float64), x1, x2)
-    return np.asarray(X), np.asarray(d1), np.asarray(d2)
 
 
 def _copy_matches(m: Matches) -> Matches:
