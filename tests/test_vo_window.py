@@ -69,14 +69,16 @@ def test_ctrl_c_inside_the_window_keeps_every_frame_done(drive_seq, tmp_path):
 def test_same_seed_same_trajectory_with_the_solve_on_a_thread(drive_seq, tmp_path):
     a = (tmp_path / "a")
     b = (tmp_path / "b")
-    _run(drive_seq, a, scale="triangulation")
-    _run(drive_seq, b, scale="triangulation")
+    threaded = {"bundle.asynchronous": True}  # merged a keyframe later, whatever the thread's timing
+    sa = _run(drive_seq, a, scale="triangulation", window=threaded)
+    _run(drive_seq, b, scale="triangulation", window=threaded)
+    assert sa.metrics["backend"]["asynchronous"] and sa.metrics["backend"]["solved"] >= 2
     assert (a / "trajectory_tum.txt").read_text() == (b / "trajectory_tum.txt").read_text()
 
 
 def test_synchronous_and_threaded_solves_track_alike(drive_seq, tmp_path):
-    sync = _ate(_run(drive_seq, tmp_path / "s", scale="triangulation", window={"bundle.asynchronous": False}))
-    thr = _ate(_run(drive_seq, tmp_path / "t", scale="triangulation"))
+    sync = _ate(_run(drive_seq, tmp_path / "s", scale="triangulation"))
+    thr = _ate(_run(drive_seq, tmp_path / "t", scale="triangulation", window={"bundle.asynchronous": True}))
     assert max(sync, thr) < 0.01 * _path_length(drive_seq)
 
 

@@ -14,12 +14,16 @@ window's newest keyframe. :meth:`LocalBundleAdjuster.run` does all three at once
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from vo.map import Keyframe, Map
+
+log = logging.getLogger("vo.backend")
+log.addHandler(logging.NullHandler())
 
 
 @dataclass
@@ -332,3 +336,67 @@ class LocalBundleAdjuster:
         self.reports.append(rep)
         del self.reports[:-1000]
         return rep
+
+
+class BundleScheduler:
+    """When the window loop's solves run: :meth:`start` merges the solve in flight, then solves the window
+    now, or with ``BundleOptions.asynchronous`` on a worker thread, merged ``merge_after`` keyframes later
+    (:meth:`due`, :meth:`merge`; waiting for it if needed, so results do not depend on timing)."""
+
+    def __init__(self, adjuster: LocalBundleAdjuster):
+        self.adjuster = adjuster
+        self.opt = adjuster.opt
+        self.wait_s: list[float] = []  # time the loop waited for a solve in flight
+        self._job = None  # Future of the solve in flight
+        self._first_free = 0
+        self._frame = -1
+        self._kf = 0  # keyframe count when the solve in flight started
+        self._pool = None
+
+    @property
+    def first_free(self) -> int | None:
+        """Smallest keyframe id the solve in flight may still move, or None when none is in flight."""
+        return self._first_free if self._job is not None else None
+
+    def due(self, kf_count: int) -> bool:
+        return self._job is not None and kf_count - self._kf >= int(self.opt.merge_after)
+
+    def start(self, mp: Map, kf_count: int, frame: int) -> None:
+        self.merge(mp)
+        job = self.adjuster.snapshot(mp)
+        if job is None:
+            return
+        if not self.opt.asynchronous:
+            res = self.adjuster.solve_job(job)
+            self.adjuster.apply(mp, res)
+            log.info("frame %d: bundle adjustment: %s", frame, res.report.message)
+            return
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo-bundle")
+        self._job = self._pool.submit(self.adjuster.solve_job, job)
+        self._first_free, self._frame, self._kf = int(job.kf_ids[job.nfix]), frame, kf_count
+
+    def merge(self, mp: Map) -> None:
+        """Wait for the solve in flight (if any) and write it into ``mp``; a failed solve leaves it as it was."""
+        if self._job is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            res = self._job.result()
+        except Exception as exc:
+            log.warning("bundle adjustment started at frame %d failed: %s", self._frame, exc)
+            res = None
+        self._job = None
+        self.wait_s.append(time.perf_counter() - t0)
+        if res is not None:
+            self.adjuster.apply(mp, res)
+            log.info("frame %d: bundle adjustment: %s", self._frame, res.report.message)
+
+    def close(self, mp: Map) -> None:
+        """Merge what is in flight and stop the worker thread."""
+        self.merge(mp)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None

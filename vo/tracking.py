@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo.backend import BundleOptions, LocalBundleAdjuster, gauge_size
+from vo.backend import BundleOptions, BundleScheduler, LocalBundleAdjuster, gauge_size
 from vo.frontend import Frontend, Matches, make_frontend
 from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
@@ -143,12 +143,7 @@ class WindowedVO:
         self._last_baseline = 1.0
         self._kf_depth = None
         self._records: deque = deque()  # [FrameResult, keyframe id, T_kf_cur, matches or None] in order
-        self.ba_wait_s: list[float] = []  # time the loop waited for a solve in flight
-        self._job = None  # Future of the solve in flight
-        self._job_first_free = 0
-        self._job_frame = -1
-        self._job_kf = 0  # keyframe count when the solve in flight started
-        self._pool = None
+        self.scheduler = BundleScheduler(self.backend)
 
     def backend_stats(self) -> dict:
         """Bundle-adjustment cost of the run so far: calls, keyframes, ms per call (median, p95, max) and per
@@ -166,7 +161,7 @@ class WindowedVO:
                 "asynchronous": bool(self.opt.bundle.asynchronous),
                 "segments": int(self.map.last.segment + 1) if self.map.last is not None else 0,
                 "height_corrections": list(self.height_corrections),
-                "wait_ms_total": round(1e3 * float(sum(self.ba_wait_s)), 2),
+                "wait_ms_total": round(1e3 * float(sum(self.scheduler.wait_s)), 2),
                 "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
 
     # -- fixed lag -----------------------------------------------------------------------------------
@@ -179,54 +174,14 @@ class WindowedVO:
             return 0
         f = gauge_size(win, self.opt.bundle.fixed)
         movable = win[f].id if len(win) > f else win[-1].id + 1
-        if self._job is not None:  # a solve in flight may still move its free keyframes
-            movable = min(movable, self._job_first_free)
+        if self.scheduler.first_free is not None:  # a solve in flight may still move its free keyframes
+            movable = min(movable, self.scheduler.first_free)
         return movable
-
-    # -- the backend ---------------------------------------------------------------------------------
-    def _bundle_adjust(self, frame: int) -> None:
-        """Merge the solve in flight (if any), then solve the window: on the worker thread when
-        ``bundle.asynchronous`` (merged at the next call, so results do not depend on timing), else now."""
-        self._merge_job()
-        job = self.backend.snapshot(self.map)
-        if job is None:
-            return
-        if not self.opt.bundle.asynchronous:
-            res = self.backend.solve_job(job)
-            self.backend.apply(self.map, res)
-            log.info("frame %d: bundle adjustment: %s", frame, res.report.message)
-            return
-        if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo-bundle")
-        self._job = self._pool.submit(self.backend.solve_job, job)
-        self._job_first_free = int(job.kf_ids[job.nfix])
-        self._job_frame = frame
-        self._job_kf = self._kf_count
-
-    def _merge_job(self) -> None:
-        if self._job is None:
-            return
-        t0 = time.perf_counter()
-        try:
-            res = self._job.result()
-        except Exception as exc:  # a failed solve leaves the map as it was
-            log.warning("bundle adjustment started at frame %d failed: %s", self._job_frame, exc)
-            res = None
-        self._job = None
-        self.ba_wait_s.append(time.perf_counter() - t0)
-        if res is not None:
-            self.backend.apply(self.map, res)
-            log.info("frame %d: bundle adjustment: %s", self._job_frame, res.report.message)
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Frames whose poses are final, oldest first; ``final``: all frames still held, as they are now."""
         if final:
-            self._merge_job()
-            if self._pool is not None:
-                self._pool.shutdown(wait=True)
-                self._pool = None
+            self.scheduler.close(self.map)
             if self._initialised and self._kf_count % max(1, int(self.opt.bundle.every)) != 0:
                 self.backend.run(self.map)  # the newest keyframes get their solve
         limit = float("inf") if final else self._movable_from()
@@ -541,10 +496,10 @@ class WindowedVO:
         self._kf_count += 1
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
-            self._bundle_adjust(res.index)
+            self.scheduler.start(self.map, self._kf_count, res.index)
             res.T_world_cam = new.T_world_cam.copy()
-        elif self._job is not None and self._kf_count - self._job_kf >= int(self.opt.bundle.merge_after):
-            self._merge_job()
+        elif self.scheduler.due(self._kf_count):
+            self.scheduler.merge(self.map)
             res.T_world_cam = new.T_world_cam.copy()
         if not self.height.pending:
             self.height.observe(new.T_world_cam, self.map.points)
