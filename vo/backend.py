@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -68,7 +68,6 @@ class BundleReport:
     time_s: float = 0.0
     solved: bool = False
     message: str = ""
-    moved_kf_ids: list = field(default_factory=list)
 
 
 def _T_cam_world(T_world_cam: np.ndarray) -> np.ndarray:
@@ -163,7 +162,8 @@ class LocalBundleAdjuster:
         if not hasattr(pycolmap, "create_default_ceres_bundle_adjuster"):
             pyceres = None
         self._ceres = pyceres
-        self.reports: list[BundleReport] = []
+        self.reports: list[BundleReport] = []  # the last 1000 (memory stays flat)
+        self.totals = {"calls": 0, "solved": 0, "time_s": 0.0, "removed": 0}  # over the whole run
 
     # -- snapshot, solve, apply ----------------------------------------------------------------------
     def snapshot(self, mp: Map) -> BundleJob | None:
@@ -216,7 +216,6 @@ class LocalBundleAdjuster:
         rep.final_rms_px = _rms(err[use])
         rep.points, rep.observations = int(np.unique(job.pi[use]).size), int(use.sum())
         rep.solved = True
-        rep.moved_kf_ids = [int(i) for i in job.kf_ids[job.nfix:]]
         rep.message = (f"{rep.keyframes} keyframes, {rep.points} points, {rep.observations} observations, "
                        f"rms {rep.initial_rms_px:.2f} -> {rep.final_rms_px:.2f} px, {rep.removed} removed")
         removed = np.c_[job.kf_ids[job.ki[bad]], job.fi[bad]] if bad.any() else np.zeros((0, 2), dtype=np.int64)
@@ -333,6 +332,8 @@ class LocalBundleAdjuster:
 
     def _done(self, rep: BundleReport, t0: float) -> BundleReport:
         rep.time_s = time.perf_counter() - t0
+        for k, v in (("calls", 1), ("solved", int(rep.solved)), ("time_s", rep.time_s), ("removed", rep.removed)):
+            self.totals[k] += v
         self.reports.append(rep)
         del self.reports[:-1000]
         return rep

@@ -146,18 +146,18 @@ class WindowedVO:
         self.scheduler = BundleScheduler(self.backend)
 
     def backend_stats(self) -> dict:
-        """Bundle-adjustment cost of the run so far: calls, keyframes, ms per call (median, p95, max) and per
-        keyframe (total / keyframes), observations removed; for metrics.json."""
-        reps = self.backend.reports
+        """Bundle-adjustment cost of the run: calls, keyframes, ms per call (median, p95, max over the last
+        1000 calls) and per keyframe (total / keyframes), observations removed; for metrics.json."""
+        reps, tot = self.backend.reports, self.backend.totals
         t = np.array([r.time_s for r in reps]) * 1e3
         solved = [r for r in reps if r.solved]
         q = (lambda p: round(float(np.percentile(t, p)), 2)) if t.size else (lambda p: None)
         return {"kind": "window", "window": int(self.opt.bundle.window), "every": int(self.opt.bundle.every),
-                "fixed": int(self.opt.bundle.fixed), "calls": len(reps), "solved": len(solved),
+                "fixed": int(self.opt.bundle.fixed), "calls": int(tot["calls"]), "solved": int(tot["solved"]),
                 "keyframes": int(self._kf_count), "ba_ms_median": q(50), "ba_ms_p95": q(95),
                 "ba_ms_max": round(float(t.max()), 2) if t.size else None,
-                "ba_ms_per_keyframe": round(float(t.sum()) / max(self._kf_count, 1), 2),
-                "observations_removed": int(sum(r.removed for r in reps)),
+                "ba_ms_per_keyframe": round(1e3 * float(tot["time_s"]) / max(self._kf_count, 1), 2),
+                "observations_removed": int(tot["removed"]),
                 "asynchronous": bool(self.opt.bundle.asynchronous),
                 "segments": int(self.map.last.segment + 1) if self.map.last is not None else 0,
                 "height_corrections": list(self.height_corrections),
@@ -257,11 +257,10 @@ class WindowedVO:
         if self._T_prev is not None:
             self._velocity = _inv(self._T_prev) @ res.T_world_cam
         self._T_prev = res.T_world_cam
-        if not self._initialised and res.status == "low_parallax":
-            m = m
-        else:
-            m, self._wait_for_map = self._wait_for_map, None
-        self._record(res, m)
+        # matches kept to pose the frame again: it waits for its segment's first pair, or for the next map
+        keep = m if (not self._initialised and res.status == "low_parallax") else self._wait_for_map
+        self._wait_for_map = None
+        self._record(res, keep)
         res.time_s = time.perf_counter() - t0
         if res.status == "failed":
             log.warning("frame %d: %s", res.index, res.message)
