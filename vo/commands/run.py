@@ -10,11 +10,14 @@ frame2 before frame10) or on a video file (.mp4 .avi .mov .mkv ..., what OpenCV 
 the run goes; calibration from --intrinsics or a clip.txt / intrinsics.txt / camera.yaml beside it).
 Without SEQUENCE the default synthetic sequence is rendered once (cached under datasets/synthetic/) and used.
 
-Per frame: features (--frontend) -> matches to the last keyframe -> essential matrix and pose by our RANSAC
-(--solver, Sampson distance, --threshold 1 px, PROSAC ordered by match quality) -> scale (--scale) ->
-T_world_cam. Every input frame gets one pose, in order; frames that cannot be estimated are logged as
-degraded (low parallax: keyframe kept, the frame posed against it; pure rotation: rotation, plus E's
-translation direction at the scale mode's length; failure: previous motion repeated).
+Per frame: features (--frontend, KLT tracks aligned to their first patch) -> matches to the last keyframe
+-> essential matrix and pose by our RANSAC (--solver, Sampson distance, --threshold 1 px, PROSAC ordered by
+match quality) -> T_world_cam. With --backend window (the default for the triangulation and depth scales)
+the length comes from a keyframe map and the pose is refined on its points; the newest --window-size
+keyframes are bundle-adjusted every --ba-every keyframes, and a frame's pose is written once its keyframe
+is final (a fixed lag). With --backend none each keyframe pair is scaled on its own (--scale). Every
+input frame gets one pose, in order; frames that cannot be estimated are logged as degraded (low
+parallax, pure rotation, failure: previous motion repeated).
 
 Conventions: poses are camera-to-world T_world_cam; relative motion X_cur = R X_prev + t; pixels;
 the first pose is the ground truth's first pose when there is ground truth, else the identity.
