@@ -19,3 +19,17 @@ def shared_data(name: str) -> Path:
     if not path.is_dir():
         pytest.skip(f"shared data {path} is not present (only on the project's machines)")
     return path
+
+
+def cli_error_line(capsys, argv) -> str:
+    """Run ``python -m vo ARGV`` in-process; assert it failed the way bad input must (exit 2, exactly one
+    ``error:`` line on stderr, no traceback) and return that line."""
+    from vo.cli import main
+
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+    return lines[0]

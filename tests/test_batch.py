@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import cli_error_line
 from vo.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -219,13 +220,7 @@ def test_ctrl_c_stops_cleanly_keeping_finished_runs_and_resume_finishes(seqs, tm
 
 
 # ------------------------------------------------------------------------------------------- plan and CLI
-def _bad(capsys, argv) -> str:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    return lines[0]
+_bad = cli_error_line
 
 
 @pytest.mark.parametrize("setting, words", [

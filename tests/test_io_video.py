@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tests.conftest import cli_error_line
 from vo.cli import main
 from vo.errors import DatasetError
 
@@ -67,13 +68,7 @@ def _png_folder(root: Path, frames, name, calib: str) -> Path:
     return root
 
 
-def _bad(capsys, argv) -> str:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    return lines[0]
+_bad = cli_error_line
 
 
 def _run(argv) -> None:

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import cli_error_line
 from vo.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,14 +35,7 @@ def _kitti_like(root: Path, n=3, calib=True, size=(64, 48)) -> Path:
     return root
 
 
-def _bad(capsys, argv) -> str:
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err
-    return lines[0]
+_bad = cli_error_line
 
 
 def test_empty_folder_is_exit_2(tmp_path, capsys):
