@@ -30,7 +30,8 @@ class HeightOptions:
     references: int = 24
 
 
-def _spread(v) -> float:
+def spread(v) -> float:
+    """Relative spread of positive samples: median absolute deviation / median (inf for a median <= 0)."""
     v = np.asarray(v, dtype=np.float64)
     med = float(np.median(v))
     return float(np.median(np.abs(v - med))) / med if med > 0 else float("inf")
@@ -73,7 +74,7 @@ class HeightPrior:
             return None
         self._new.append(h)
         hs = self._new[-self.opt.samples:]
-        if len(hs) < self.opt.samples or _spread(hs) > self.opt.max_spread:
+        if len(hs) < self.opt.samples or spread(hs) > self.opt.max_spread:
             return None
         self._target, self._new, self._ref = None, [], []
         return h_ref / float(np.median(hs))
@@ -87,7 +88,7 @@ class HeightPrior:
         ref = self._ref[-self.opt.references:]
         self._ref = []
         hs = [h for h, _ in ref]
-        if len(hs) < self.opt.samples or _spread(hs) > self.opt.max_spread:
+        if len(hs) < self.opt.samples or spread(hs) > self.opt.max_spread:
             self._target = None
             return False
         n = np.mean([nw for _, nw in ref], axis=0)

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vo.frontend import Frontend, Matches, make_frontend
+from vo.height import spread
 from vo.scale import SCALE_MODES, TrackMapScale, depth_scale, gt_step_scale
 
 log = logging.getLogger("vo.pipeline")
@@ -169,13 +170,6 @@ class FrameResult:
     @property
     def tracked(self) -> bool:
         return self.status in ("first", "ok", "pure_rotation", "low_parallax")
-
-
-def _spread(values) -> float:
-    """Relative spread of positive samples: median absolute deviation / median."""
-    v = np.asarray(values, dtype=np.float64)
-    med = float(np.median(v))
-    return float(np.median(np.abs(v - med))) / med if med > 0 else float("inf")
 
 
 def _pose(R, t) -> np.ndarray:
@@ -651,7 +645,7 @@ class VisualOdometry:
                 self._segment["h"] = []
                 return
             ref = self._ground_reference()
-            if ref is not None and len(ref[1]) >= max(2, n // 2) and _spread(ref[1]) <= self.cfg.height_max_spread:
+            if ref is not None and len(ref[1]) >= max(2, n // 2) and spread(ref[1]) <= self.cfg.height_max_spread:
                 self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
                                  "normal": ref[0], "start": res.index}
             return
@@ -668,7 +662,7 @@ class VisualOdometry:
             return
         self._segment["h"].append(h)
         hs = self._segment["h"][-n:]  # the newest n, until they agree
-        if len(hs) < n or _spread(hs) > self.cfg.height_max_spread:
+        if len(hs) < n or spread(hs) > self.cfg.height_max_spread:
             return
         h = float(np.median(hs))
         lam = self._segment["h_ref"] / h

@@ -188,7 +188,7 @@ class WindowedVO:
         win = self.map.window(self.opt.bundle.window)
         if not final and win and (not self._initialised or self.height.pending):
             # frames of a segment without its first pair, or waiting for its height correction, wait too
-            start = next(kf for kf in reversed(self.map.keyframes) if kf.segment_start)
+            start = self._segment_start()
             limit = min(limit, start.id)
         waiting = [r for r in self._records if r[3] is not None]
         if waiting and not final:
