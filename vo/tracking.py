@@ -164,6 +164,11 @@ class WindowedVO:
                 "wait_ms_total": round(1e3 * float(sum(self.scheduler.wait_s)), 2),
                 "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
 
+    def window_keyframes(self) -> list[tuple[int, np.ndarray]]:
+        """(frame index, 4x4 ``T_world_cam``) of the keyframes in the backend's current window, oldest
+        first; copies, for sinks (the recording draws them as frustums)."""
+        return [(kf.frame, kf.T_world_cam.copy()) for kf in self.map.window(self.opt.bundle.window)]
+
     # -- fixed lag -----------------------------------------------------------------------------------
     def _movable_from(self) -> int:
         """Smallest keyframe id the backend may still move (ids below are final): the window's gauge
