@@ -280,7 +280,7 @@ class LocalBundleAdjuster:
         for k in range(len(job.kf_ids)):
             rows = np.flatnonzero(ki == k)
             slot[rows] = np.arange(rows.size)
-            im = pc.Image(name=str(int(job.kf_ids[k])), points2D=pc.Point2DList([pc.Point2D(u) for u in uv[rows]]),
+            im = pc.Image(name=str(int(job.kf_ids[k])), keypoints=np.ascontiguousarray(uv[rows]),
                           camera_id=1, image_id=k + 1)
             T = _T_cam_world(job.T_world_cam[k])
             rec.add_image_with_trivial_frame(im, pc.Rigid3d(pc.Rotation3d(T[:3, :3]), T[:3, 3]))
@@ -288,10 +288,10 @@ class LocalBundleAdjuster:
         start = np.searchsorted(pi[order], job.pids)
         ends = np.r_[start[1:], order.size]
         colmap_ids = np.empty(job.pids.size, dtype=np.int64)
-        TE = pc.TrackElement
-        for j in range(job.pids.size):
-            rr = order[start[j]:ends[j]]
-            colmap_ids[j] = rec.add_point3D(job.X[j], pc.Track([TE(int(ki[r]) + 1, int(slot[r])) for r in rr]))
+        TE, Track, add = pc.TrackElement, pc.Track, rec.add_point3D
+        img, sl, st, en = (ki[order] + 1).tolist(), slot[order].tolist(), start.tolist(), ends.tolist()
+        for j in range(job.pids.size):  # Python lists: ~2x faster than numpy scalars here
+            colmap_ids[j] = add(job.X[j], Track([TE(img[r], sl[r]) for r in range(st[j], en[j])]))
         cfg = pc.BundleAdjustmentConfig()
         for k in range(len(job.kf_ids)):
             cfg.add_image(k + 1)
