@@ -38,8 +38,8 @@ class BundleOptions:
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
     gets half, and only when more than ``resolve_share`` of the observations were removed); ``min_track``:
     window observations a point needs to take part; ``asynchronous``: the loop solves beside the front
-    end and merges each result ``merge_after`` keyframes later (waiting for it if needed, so results do
-    not depend on timing)."""
+    end and merges each result when the next keyframe is made, before that keyframe is added (waiting for
+    it if needed, so results do not depend on timing)."""
 
     window: int = 35
     every: int = 3
@@ -49,8 +49,7 @@ class BundleOptions:
     max_iterations: int = 5
     function_tolerance: float = 1e-6
     num_threads: int = 1
-    asynchronous: bool = False  # solve on a worker thread, merged ``merge_after`` keyframes later (vo.tracking)
-    merge_after: int = 1
+    asynchronous: bool = False  # solve on a worker thread, merged at the next keyframe (vo.tracking)
     min_track: int = 2  # window observations a point needs to take part
     resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
 
@@ -341,8 +340,9 @@ class LocalBundleAdjuster:
 
 class BundleScheduler:
     """When the window loop's solves run: :meth:`start` merges the solve in flight, then solves the window
-    now, or with ``BundleOptions.asynchronous`` on a worker thread, merged ``merge_after`` keyframes later
-    (:meth:`due`, :meth:`merge`; waiting for it if needed, so results do not depend on timing)."""
+    now, or with ``BundleOptions.asynchronous`` on a worker thread; the loop merges that result
+    (:meth:`merge`, waiting for it if needed, so results do not depend on timing) before it adds the next
+    keyframe, so no keyframe or point is made on poses the solve is about to change."""
 
     def __init__(self, adjuster: LocalBundleAdjuster):
         self.adjuster = adjuster
@@ -351,7 +351,6 @@ class BundleScheduler:
         self._job = None  # Future of the solve in flight
         self._first_free = 0
         self._frame = -1
-        self._kf = 0  # keyframe count when the solve in flight started
         self._pool = None
 
     @property
@@ -359,10 +358,11 @@ class BundleScheduler:
         """Smallest keyframe id the solve in flight may still move, or None when none is in flight."""
         return self._first_free if self._job is not None else None
 
-    def due(self, kf_count: int) -> bool:
-        return self._job is not None and kf_count - self._kf >= int(self.opt.merge_after)
+    @property
+    def in_flight(self) -> bool:
+        return self._job is not None
 
-    def start(self, mp: Map, kf_count: int, frame: int) -> None:
+    def start(self, mp: Map, frame: int) -> None:
         self.merge(mp)
         job = self.adjuster.snapshot(mp)
         if job is None:
@@ -377,7 +377,7 @@ class BundleScheduler:
 
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo-bundle")
         self._job = self._pool.submit(self.adjuster.solve_job, job)
-        self._first_free, self._frame, self._kf = int(job.kf_ids[job.nfix]), frame, kf_count
+        self._first_free, self._frame = int(job.kf_ids[job.nfix]), frame
 
     def merge(self, mp: Map) -> None:
         """Wait for the solve in flight (if any) and write it into ``mp``; a failed solve leaves it as it was."""

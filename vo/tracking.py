@@ -211,11 +211,13 @@ class WindowedVO:
             self.map.drop_before(min([win[0].id] + ([self._records[0].kf_id] if self._records else [])))
         return out
 
-    def _record(self, res: FrameResult, m: Matches | None = None) -> None:
+    def _record(self, res: FrameResult, m: Matches | None = None, m_stale: Matches | None = None) -> None:
         kf = self.map.last
         res.provisional = True
         self._records.append(_Held(res, kf.id, _inv(kf.T_world_cam) @ res.T_world_cam,
                                    None if m is None else _copy_matches(m)))
+        if self.scheduler.in_flight and not res.keyframe and res.status != "failed" and m_stale is not None:
+            self._records[-1].stale = _copy_matches(m_stale)
 
     def _link_next(self, kf, new) -> None:
         """Frames held on keyframe ``kf`` also get their pose relative to the next keyframe ``new`` and their
@@ -276,7 +278,7 @@ class WindowedVO:
         # matches kept to pose the frame again: it waits for its segment's first pair, or for the next map
         keep = m if (not self._initialised and res.status == "low_parallax") else self._wait_for_map
         self._wait_for_map = None
-        self._record(res, keep)
+        self._record(res, keep, m)
         res.time_s = time.perf_counter() - t0
         if res.status == "failed":
             log.warning("frame %d: %s", res.index, res.message)
@@ -496,6 +498,20 @@ class WindowedVO:
 
     def _new_keyframe(self, res: FrameResult, m: Matches, est: PoseEstimate, map_inl: np.ndarray | None) -> None:
         kf = self.map.last
+        if self.scheduler.in_flight:  # the solve's poses and points first; frames since posed again on them
+            T_kf_cur = _inv(kf.T_world_cam) @ res.T_world_cam
+            self.scheduler.merge(self.map)
+            res.T_world_cam = kf.T_world_cam @ T_kf_cur
+            if map_inl is not None:
+                pose = self._map_pose(m, est, res.T_world_cam)
+                if pose is not None:
+                    res.T_world_cam, _, map_inl = pose
+            for h in self._records:
+                if h.stale is not None and h.kf_id == kf.id:
+                    pose = self._map_pose(h.stale, None, kf.T_world_cam @ h.T_kf_cur)
+                    if pose is not None:
+                        h.T_kf_cur = _inv(kf.T_world_cam) @ pose[0]
+                h.stale = None
         j = kf.index_of(m.ref_ids)
         had_point = (j >= 0) & (kf.pid[np.maximum(j, 0)] >= 0)
         keep = est.inliers.copy()
@@ -513,10 +529,7 @@ class WindowedVO:
         self._kf_count += 1
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
-            self.scheduler.start(self.map, self._kf_count, res.index)
-            res.T_world_cam = new.T_world_cam.copy()
-        elif self.scheduler.due(self._kf_count):
-            self.scheduler.merge(self.map)
+            self.scheduler.start(self.map, res.index)
             res.T_world_cam = new.T_world_cam.copy()
         if not self.height.pending:
             self.height.observe(new.T_world_cam, self.map.points)
@@ -602,6 +615,7 @@ class _Held:
     kf_id: int
     T_kf_cur: np.ndarray
     matches: Matches | None = None  # kept to pose the frame again on a map still to come
+    stale: Matches | None = None  # posed while a solve was in flight: posed again when it is merged
     next_id: int | None = None
     T_next_cur: np.ndarray | None = None
     w: float = 0.0
