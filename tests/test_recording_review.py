@@ -73,8 +73,9 @@ def test_a_complete_run_passes_every_check(good_run):
     assert rep.frames == 15 and (rep.first_frame, rep.last_frame) == (0, 14)
     assert rep.sequence == "fake_circle" and rep.has_ground_truth is True and rep.footer is True
     for name in ("camera poses", "poses match trajectory", "timestamps match trajectory",
-                 "estimated trajectory", "ground-truth trajectory", "images", "keypoints", "pinhole",
-                 "time series", "blueprint", "blueprint shows the data", "rrd verify"):
+                 "estimated trajectory", "ground-truth trajectory", "aligned ground truth", "images", "keypoints",
+                 "keypoint labels", "pinhole", "time series", "blueprint", "blueprint shows the data",
+                 "blueprint entities exist", "raw ground truth hidden", "rrd verify"):
         assert rep.check(name) is not None and rep.check(name).ok is True, rep.summary()
 
 
@@ -91,9 +92,12 @@ def test_report_lists_the_contract_entities(good_run):
     ents = rep.entities
     assert {"Transform3D:translation", "Transform3D:mat3x3", "Pinhole:image_from_camera"} <= set(ents["world/camera"])
     assert "EncodedImage:blob" in ents["world/camera/image"]
-    assert "Points2D:colors" in ents["world/camera/image/keypoints"]
+    assert "Points2D:class_ids" in ents["world/camera/image/keypoints"]
+    assert "AnnotationContext:context" in ents["world/camera/image"]
     assert "Points3D:positions" in ents["world/points"]
-    assert "LineStrips3D:strips" in ents["world/trajectory/ground_truth"]
+    assert "LineStrips3D:strips" in ents["world/trajectory/ground_truth_raw"]
+    assert {"Transform3D:mat3x3", "Transform3D:translation"} <= set(ents["world/trajectory/ground_truth_aligned"])
+    assert "LineStrips3D:strips" in ents["world/trajectory/ground_truth_aligned/b0000"]
     assert any(e.startswith("world/trajectory/estimate/") for e in ents)
     assert set(rep.stats) == {"num_inliers", "inlier_ratio", "ransac_iterations", "error", "custom_thing"}
     assert all(n == 15 for n in rep.stats.values())
@@ -104,21 +108,22 @@ def test_the_blueprint_puts_each_series_in_its_panel(good_run):
     _, _, rep = good_run
     detail = rep.check("blueprint shows the data").detail
     for part in ("num_inliers -> Inliers and matches", "inlier_ratio -> Inlier ratio",
-                 "ransac_iterations -> RANSAC iterations", "error -> Per-frame error",
-                 "custom_thing -> Other stats"):
+                 "ransac_iterations -> RANSAC samples", "error -> Position error (m)",
+                 "custom_thing -> Other"):
         assert part in detail, detail
     assert "num_inliers -> Inliers and matches;" in detail  # and not also in the catch-all panel
     views = rep.check("blueprint").detail
-    assert "3D 'World" in views and "2D 'Camera image" in views
+    assert "3D '3D: estimate (orange) and ground truth (blue, aligned)'" in views and "2D 'Camera" in views
 
 
-def test_keypoint_colours_separate_inliers_from_outliers(good_run):
+def test_keypoint_classes_separate_inliers_from_outliers_with_labels(good_run):
     _, _, rep = good_run
     detail = rep.check("keypoints").detail
-    # 120 keypoints, ~75 % inliers: the green/red counts come from the logged colours
-    assert "median 120 keypoints" in detail
-    green = int(detail.split("(")[1].split(" green")[0])
-    assert 70 <= green <= 110
+    # 120 keypoints, ~75 % inliers: the counts come from the logged class ids
+    assert "median 120 keypoints" in detail and "by class" in detail
+    inliers = int(detail.split("(")[1].split(" inliers")[0])
+    assert 70 <= inliers <= 110
+    assert "1 'inlier', 2 'outlier'" in rep.check("keypoint labels").detail
 
 
 def test_a_run_without_ransac_series_fails_the_introspection_check(tmp_path):
@@ -127,7 +132,7 @@ def test_a_run_without_ransac_series_fails_the_introspection_check(tmp_path):
         for i in range(3):
             logger.log_frame(i, timestamp=float(i), T_world_cam=circle_pose(i), stats={"scale": 1.0})
     chk = review_recording(rrd, verify=False).check("RANSAC time series")
-    assert chk.ok is False and "Inlier ratio" in chk.detail and "RANSAC iterations" in chk.detail
+    assert chk.ok is False and "Inlier ratio" in chk.detail and "RANSAC samples" in chk.detail
 
 
 def test_a_tampered_trajectory_fails_the_pose_check(good_run, tmp_path):

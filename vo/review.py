@@ -64,6 +64,10 @@ class ReviewReport:
     entities: dict[str, list[str]] = field(default_factory=dict)  # entity path -> components
     stats: dict[str, int] = field(default_factory=dict)  # stats/<name> -> frames with a value
     degraded_frames: int = 0  # frames whose status was not "ok"
+    image_channels: dict[int, int] = field(default_factory=dict)  # decoded sample frames -> channels
+    aligned_gt_ate_m: float | None = None  # s x RMSE(estimate, drawn ground truth) at the last frame
+    aligned_gt_scale: float | None = None  # s of the logged alignment at the last frame
+    aligned_gt_mode: str | None = None
     checks: list[Check] = field(default_factory=list)
 
     @property
@@ -90,7 +94,7 @@ class ReviewReport:
             "path", "frames", "first_frame", "last_frame", "sequence", "has_ground_truth", "footer",
             "pose_max_translation_error", "pose_max_rotation_error", "time_max_error_s",
             "trajectory_max_error", "verify_ok", "verify_output", "entities", "stats",
-            "degraded_frames")}
+            "degraded_frames", "image_channels", "aligned_gt_ate_m", "aligned_gt_scale", "aligned_gt_mode")}
         d["ok"] = self.ok
         d["checks"] = [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in self.checks]
         return d
@@ -155,7 +159,12 @@ def _read_blueprint(reader, store) -> list[dict]:
             continue
         d = chunk.to_record_batch().to_pydict()
         vid = ent.split("/")[1]
-        v = views.setdefault(vid, {"kind": None, "name": None, "origin": "", "contents": []})
+        v = views.setdefault(vid, {"kind": None, "name": None, "origin": "", "contents": [], "overrides": {}})
+        if "/ViewContents/overrides/" in ent:  # per-entity overrides: .../overrides/<entity path>/visualizers
+            target = ent.split("/ViewContents/overrides/", 1)[1].rsplit("/visualizers", 1)[0]
+            vis = [x for x in d.get("EntityBehavior:visible", []) if x]
+            v["overrides"][target] = {"visible": bool(vis[-1][0])} if vis else {}
+            continue
 
         def last(key):
             vals = [x for x in d.get(key, []) if x]
@@ -211,14 +220,24 @@ class _Collected:
         self.kp_frames: dict[int, tuple[int, int, int]] = {}  # frame -> (n, inliers, outliers)
         self.point_frames: dict[int, int] = {}
         self.est_blocks: dict[str, tuple[int, np.ndarray]] = {}  # entity -> latest (frame, strip)
-        self.gt_strips: list[np.ndarray] | None = None
+        self.gt_strips: list[np.ndarray] | None = None  # the raw (unaligned) ground truth
+        self.gt_vertex: dict[int, np.ndarray] = {}  # frame -> aligned-GT block vertex logged at that frame
+        self.gt_transform: tuple[int, np.ndarray, np.ndarray] | None = None  # latest (frame, M 3x3, t)
+        self.annotations: dict[str, dict[int, str]] = {}  # entity -> class id -> label
+        self.flow_frames: dict[int, int] = {}  # frame -> arrows
+        self.keyframe_frames: dict[str, set[int]] = {}  # keyframe slot entity -> frames with a pose + pinhole
+        self.legend: str | None = None
+        self.kp_classes = False  # keypoints carry class ids (not colours)
         self.stats: dict[str, dict[int, float]] = {}
         self.status: dict[int, tuple[str, str]] = {}
-        self.props: dict[str, object] = {}
+        self.props: dict[str, object] = {}  # the "vo" recording property
+        self.props_other: dict[str, dict[str, object]] = {}  # other recording properties, by name
         self.view_coordinates: bool = False
 
 
 def _collect(reader) -> _Collected:
+    from vo.viz import ENTITY as E, block_index
+
     col = _Collected()
     for chunk in reader.stream():
         ent = chunk.entity_path.lstrip("/")
@@ -233,7 +252,7 @@ def _collect(reader) -> _Collected:
         def c(name):
             return rb.column(name) if name in rb.schema.names else None
 
-        if ent == "world/camera" and frames is not None and c("Transform3D:translation") is not None:
+        if ent == E["camera"] and frames is not None and c("Transform3D:translation") is not None:
             t, has_t = _first_rows_fixed(c("Transform3D:translation"), 3)
             if c("Transform3D:mat3x3") is not None:
                 m, has_m = _first_rows_fixed(c("Transform3D:mat3x3"), 9)
@@ -246,15 +265,15 @@ def _collect(reader) -> _Collected:
             col.pose_R.append(m[rows].reshape(-1, 3, 3).transpose(0, 2, 1))
             tm = c("time")
             col.pose_time.append(_time_seconds(tm)[rows] if tm is not None else np.full(rows.sum(), np.nan))
-        if ent == "world/camera" and c("Pinhole:image_from_camera") is not None:
+        if ent == E["camera"] and c("Pinhole:image_from_camera") is not None:
             k, has_k = _first_rows_fixed(c("Pinhole:image_from_camera"), 9)
             res = (_first_rows_fixed(c("Pinhole:resolution"), 2)[0] if c("Pinhole:resolution") is not None
                    else np.full((len(k), 2), np.nan))
             for r in np.flatnonzero(has_k):
                 col.pinholes.append((k[r].reshape(3, 3).T, res[r]))
-        if ent == "world" and c("ViewCoordinates:xyz") is not None:
+        if ent == E["world"] and c("ViewCoordinates:xyz") is not None:
             col.view_coordinates = True
-        if ent == "world/camera/image" and frames is not None and c("EncodedImage:blob") is not None:
+        if ent == E["image"] and frames is not None and c("EncodedImage:blob") is not None:
             blobs = c("EncodedImage:blob")
             media = c("EncodedImage:media_type")
             media_list = media.to_pylist() if media is not None else [None] * len(frames)
@@ -275,10 +294,18 @@ def _collect(reader) -> _Collected:
                     if len(col.image_samples) > 2:
                         keep = {min(col.image_samples), max(col.image_samples)}
                         col.image_samples = {k: v for k, v in col.image_samples.items() if k in keep}
-        if ent == "world/camera/image/keypoints" and frames is not None and c("Points2D:positions") is not None:
+        if ent == E["keypoints"] and frames is not None and c("Points2D:positions") is not None:
             valid, off, _ = _list_parts(c("Points2D:positions"))
             cols = c("Points2D:colors")
-            if cols is not None:
+            cls = c("Points2D:class_ids")
+            if cls is not None:  # class ids of the annotation context: 1 inlier, 2 outlier
+                col.kp_classes = True
+                cv, coff, cchild = _list_parts(cls)
+                ids = np.asarray(cchild.to_numpy(zero_copy_only=False), dtype=np.int64)
+                cg = np.concatenate([[0], np.cumsum(ids == 1)])
+                cr = np.concatenate([[0], np.cumsum(ids == 2)])
+                cols = cls
+            elif cols is not None:
                 cv, coff, cchild = _list_parts(cols)
                 rgba = np.asarray(cchild.to_numpy(zero_copy_only=False), dtype=np.uint64)
                 g = ((rgba >> 16) & 0xFF).astype(np.int64)
@@ -296,22 +323,51 @@ def _collect(reader) -> _Collected:
                     ni = int(cg[coff[r + 1]] - cg[coff[r]])
                     no = int(cr[coff[r + 1]] - cr[coff[r]])
                 col.kp_frames[int(f)] = (n, ni, no)
-        if ent == "world/points" and frames is not None and c("Points3D:positions") is not None:
+        if ent == E["points"] and frames is not None and c("Points3D:positions") is not None:
             valid, off, _ = _list_parts(c("Points3D:positions"))
             for r, f in enumerate(frames):
                 if valid[r]:
                     col.point_frames[int(f)] = int(off[r + 1] - off[r])
+        if ent == E["image"] and c("AnnotationContext:context") is not None:
+            for row in c("AnnotationContext:context").to_pylist():  # rows -> instances -> class entries
+                for ctx in row or []:
+                    for item in ctx or []:
+                        info = (item.get("class_description") or {}).get("info") or {}
+                        if "id" in info:
+                            col.annotations.setdefault(ent, {})[int(info["id"])] = info.get("label")
+        if ent == E["flow"] and frames is not None and c("Arrows2D:vectors") is not None:
+            valid, off, _ = _list_parts(c("Arrows2D:vectors"))
+            for r, f in enumerate(frames):
+                if valid[r]:
+                    col.flow_frames[int(f)] = int(off[r + 1] - off[r])
+        if (ent.startswith(E["keyframes"] + "/") and frames is not None and c("Transform3D:translation") is not None
+                and c("Pinhole:image_from_camera") is not None):
+            col.keyframe_frames.setdefault(ent, set()).update(int(f) for f in frames)
+        if ent == E["legend"] and c("TextDocument:text") is not None:
+            texts = [t for t in c("TextDocument:text").to_pylist() if t]
+            if texts:
+                col.legend = texts[-1][0]
+        if ent == E["gt_aligned"] and frames is not None and c("Transform3D:mat3x3") is not None:
+            t, has_t = _first_rows_fixed(c("Transform3D:translation"), 3)
+            m, has_m = _first_rows_fixed(c("Transform3D:mat3x3"), 9)
+            for r in np.flatnonzero(has_t & has_m):  # the latest frame wins; a later row at the same frame too
+                if col.gt_transform is None or frames[r] >= col.gt_transform[0]:
+                    col.gt_transform = (int(frames[r]), m[r].reshape(3, 3).T, t[r])  # stored column-major
         if ent.startswith("world/trajectory/") and c("LineStrips3D:strips") is not None:
             strips_col = c("LineStrips3D:strips")
             valid, off, child = _list_parts(strips_col)  # child: list<fixed3> per strip
             s_valid, s_off, s_pts = _list_parts(child)
             pts = _fixed_floats(s_pts, 3)
             rows = [r for r in range(len(valid)) if valid[r]]
-            if ent == "world/trajectory/ground_truth":
+            if ent == E["gt_raw"]:
                 if rows:
                     r = rows[-1]
                     col.gt_strips = [pts[s_off[s]:s_off[s + 1]] for s in range(off[r], off[r + 1])]
-            elif ent.startswith("world/trajectory/estimate"):
+            elif block_index(ent, E["gt_aligned"]) is not None and frames is not None:
+                for r in rows:  # the last vertex of the strip logged at frame f is frame f's ground truth
+                    if off[r + 1] > off[r] and s_off[off[r] + 1] > s_off[off[r]]:
+                        col.gt_vertex[int(frames[r])] = pts[s_off[off[r] + 1] - 1]
+            elif block_index(ent, E["estimate"]) is not None:
                 for r in rows:
                     f = int(frames[r]) if frames is not None else -1
                     prev = col.est_blocks.get(ent)
@@ -319,25 +375,26 @@ def _collect(reader) -> _Collected:
                         strip = (pts[s_off[off[r]]:s_off[off[r] + 1]] if off[r + 1] > off[r]
                                  else np.zeros((0, 3)))
                         col.est_blocks[ent] = (f, strip)
-        if ent.startswith("stats/") and frames is not None and c("Scalars:scalars") is not None:
+        if ent.startswith(E["stats"] + "/") and frames is not None and c("Scalars:scalars") is not None:
             valid, off, child = _list_parts(c("Scalars:scalars"))
             vals = np.asarray(child.to_numpy(zero_copy_only=False), dtype=np.float64)
-            d = col.stats.setdefault(ent[len("stats/"):], {})
+            d = col.stats.setdefault(ent[len(E["stats"]) + 1:], {})
             for r, f in enumerate(frames):
                 if valid[r] and off[r + 1] > off[r]:
                     d[int(f)] = float(vals[off[r]])
-        if ent == "log/status" and frames is not None and c("TextLog:text") is not None:
+        if ent == E["status"] and frames is not None and c("TextLog:text") is not None:
             texts = c("TextLog:text").to_pylist()
             levels = c("TextLog:level").to_pylist() if c("TextLog:level") is not None else [None] * len(texts)
             for f, t, lv in zip(frames, texts, levels):
                 if t:
                     col.status[int(f)] = ((lv or [""])[0] or "", t[0])
-        if ent == "__properties/vo":
+        if ent.startswith("__properties/"):
+            props = col.props if ent == "__properties/vo" else col.props_other.setdefault(ent.split("/", 1)[1], {})
             for n in rb.schema.names:
                 if n.startswith("rerun.") or n in ("frame", "log_time", "time"):
                     continue
                 v = rb.column(n).to_pylist()[-1]
-                col.props[n.split(":")[-1]] = v[0] if isinstance(v, list) and len(v) == 1 else v
+                props[n.split(":")[-1]] = v[0] if isinstance(v, list) and len(v) == 1 else v
     return col
 
 
@@ -348,15 +405,81 @@ def _frames_text(frames) -> str:
     return ", ".join(str(f) for f in frames[:5]) + f", ... ({len(frames)} in all)"
 
 
+def _aligned_gt_check(rep: ReviewReport, col: _Collected, pf, pt, want_gt, metrics_path) -> Check:
+    """The ground truth as drawn (its block vertices through the ground_truth_aligned transform at the last
+    frame) against the camera centres: ``s`` x RMSE must equal the ATE of the recording's ``alignment``
+    property and, where the alignment modes agree, of ``metrics_path`` (metrics.json). Rerun stores float32,
+    so the tolerance is 1e-6 relative or the float32 rounding of the coordinates, whichever is larger."""
+    import json
+
+    from vo.viz import ENTITY as E
+
+    name = "aligned ground truth"
+    if not want_gt:
+        return Check(name, None if not col.gt_vertex else False,
+                     "run without ground truth" if not col.gt_vertex else "present although the run had none")
+    if col.gt_transform is None or not col.gt_vertex:
+        return Check(name, False, f"no Transform3D on {E['gt_aligned']} or no ground-truth blocks under it")
+    f_t, M, tr = col.gt_transform
+    pos = {int(f): p for f, p in zip(pf, pt)}
+    both = sorted(f for f in col.gt_vertex if f in pos)
+    if not both:
+        return Check(name, False, "no frame has both a camera pose and a drawn ground-truth position")
+    P_e = np.array([pos[f] for f in both])
+    P_g = np.array([col.gt_vertex[f] for f in both]) @ M.T + tr
+    det = float(np.linalg.det(M))
+    s = 1.0 / np.cbrt(det) if det > 0 else float("nan")
+    rmse_units = float(np.sqrt(np.mean(np.sum((P_e - P_g) ** 2, axis=1))))
+    ate = s * rmse_units
+    al = col.props_other.get("alignment", {})
+    rep.aligned_gt_ate_m, rep.aligned_gt_scale, rep.aligned_gt_mode = ate, s, al.get("mode")
+    # |RMSE(a) - RMSE(b)| <= max |a - b|: float32 positions and transform, a few roundings each
+    extent = max(1.0, float(np.abs(P_e).max()), float(np.abs(P_g).max()))
+    tol_abs = s * 16 * float(np.finfo(np.float32).eps) * extent
+
+    def agrees(ref):
+        return abs(ate - ref) <= max(1e-6 * abs(ref), tol_abs)
+
+    last = int(pf[-1]) if len(pf) else None
+    ok = f_t == last
+    detail = (f"{len(both)} frames, alignment {al.get('mode', '?')} at frame {f_t}"
+              + ("" if ok else f" (the last frame is {last})")
+              + f", scale {s:.6g}; s x RMSE(estimate, drawn ground truth) = {ate:.6g} m")
+    ref = al.get("ate_rmse_m")
+    if ref is None:
+        ok = False
+        detail += "; no 'alignment' recording property (the recording was not closed?)"
+    else:
+        ok = ok and agrees(float(ref)) and int(al.get("frames", -1)) == len(both)
+        detail += f"; recording's alignment {float(ref):.6g} m over {al.get('frames')} frames"
+    if metrics_path is not None and Path(metrics_path).is_file():
+        try:
+            ev = json.loads(Path(metrics_path).read_text()).get("evaluation") or {}
+        except (OSError, ValueError):
+            ev = {}
+        m_ate = (ev.get("ate") or {}).get("rmse")
+        m_mode = (ev.get("alignment") or {}).get("mode")
+        if m_ate is None:
+            detail += f"; {metrics_path} has no ATE"
+        elif m_mode == al.get("mode"):
+            rel = abs(ate - m_ate) / m_ate if m_ate else float("nan")
+            ok = ok and agrees(float(m_ate))
+            detail += f"; metrics.json ATE ({m_mode}) {m_ate:.6g} m, relative difference {rel:.2g}"
+        else:
+            detail += f"; metrics.json's ATE is {m_mode}-aligned ({m_ate:.6g} m): not compared"
+    return Check(name, bool(ok), detail)
+
+
 def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth: bool | None = None,
                      allow_missing_footer: bool = False, verify: bool = True,
-                     pose_tol: float = 1e-6) -> ReviewReport:
+                     pose_tol: float = 1e-6, metrics_path=None) -> ReviewReport:
     """Open ``rrd_path`` headlessly and check what a reviewer would see; see the module docstring.
 
     ``trajectory_tum_path``: the run's TUM file (camera-to-world, one line per frame) to compare the
     camera poses with. ``expect_ground_truth``: require (True) or forbid (False) the ground-truth
     trajectory; by default it is required when the recording says the run had ground truth.
     ``allow_missing_footer``: accept a recording whose writer never closed (an interrupted run).
+    ``metrics_path``: the run's metrics.json, whose ATE the aligned ground truth must reproduce.
     Raises :class:`RecordingReviewError` when the file cannot be read as a recording at all;
     every other problem is a failed :class:`Check` in the report (``report.ok`` is False).
     """
@@ -396,7 +519,8 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     if not blueprints:
         checks.append(Check("blueprint", False, "no blueprint in the file: the viewer would guess a layout"))
     elif views:
-        checks.append(Check("blueprint", len(blueprints) == 1 and {"3D", "2D", "TimeSeries"} <= set(kinds),
+        # the blueprint sent when the file opened, and the final one (y ranges from the data) at close
+        checks.append(Check("blueprint", len(blueprints) in (1, 2) and {"3D", "2D", "TimeSeries"} <= set(kinds),
                             f"{len(blueprints)} blueprint(s); views: " + ", ".join(
                                 f"{v['kind']} '{v['name']}'" for v in views)))
 
@@ -481,6 +605,8 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
             else:
                 checks.append(Check("timestamps match trajectory", False, "camera poses lack the 'time' timeline"))
 
+    from vo.viz import ENTITY as E, STAT_PANELS, blueprint_entities, classify_stat
+
     # ---- estimated trajectory polyline through the camera centres
     if col.est_blocks:
         blocks = sorted(col.est_blocks.items())
@@ -498,38 +624,42 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
                 rep.trajectory_max_error = float(e.max())
                 okv = bool(np.all(e <= pose_tol * np.maximum(1.0, np.linalg.norm(pt, axis=1))))
                 checks.append(Check("estimated trajectory", okv,
-                                    f"{len(blocks)} LineStrips3D block(s) under world/trajectory/estimate, "
+                                    f"{len(blocks)} LineStrips3D block(s) under {E['estimate']}, "
                                     f"{len(verts)} vertices, max distance to the camera centres "
                                     f"{rep.trajectory_max_error:.3g}"))
         else:
             checks.append(Check("estimated trajectory", len(verts) > 1, f"{len(verts)} vertices"))
     else:
         checks.append(Check("estimated trajectory", False if len(frames) > 1 else None,
-                            "no LineStrips3D under world/trajectory/estimate"))
+                            f"no LineStrips3D under {E['estimate']}"))
 
-    # ---- ground truth trajectory
+    # ---- ground truth trajectory (raw, unaligned)
     want_gt = expect_ground_truth if expect_ground_truth is not None else rep.has_ground_truth
     n_gt = sum(len(s) for s in col.gt_strips) if col.gt_strips else 0
     gt_finite = bool(col.gt_strips) and all(np.all(np.isfinite(s)) for s in col.gt_strips)
     if want_gt:
         checks.append(Check("ground-truth trajectory", n_gt >= 2 and gt_finite,
-                            f"{len(col.gt_strips or [])} strip(s), {n_gt} points on world/trajectory/ground_truth"
-                            if col.gt_strips else "missing: no LineStrips3D on world/trajectory/ground_truth"))
+                            f"{len(col.gt_strips or [])} strip(s), {n_gt} points on {E['gt_raw']}"
+                            if col.gt_strips else f"missing: no LineStrips3D on {E['gt_raw']}"))
     elif want_gt is False and col.gt_strips:
         checks.append(Check("ground-truth trajectory", False, "present although the run had no ground truth"))
     else:
         checks.append(Check("ground-truth trajectory", None,
                             "run without ground truth" if col.gt_strips is None else f"{n_gt} points"))
 
+    # ---- ground truth in the estimate's frame: the drawn GT reproduces the run's ATE
+    checks.append(_aligned_gt_check(rep, col, pf, pt, want_gt, metrics_path))
+
     # ---- images
     missing_img = [f for f in frames if f not in col.image_frames]
-    detail = f"{len(col.image_frames)} JPEG images on world/camera/image"
+    detail = f"{len(col.image_frames)} JPEG images on {E['image']}"
     okimg = bool(frames) and not missing_img and not col.image_bad
     if missing_img:
         detail += f"; frames without an image: {_frames_text(missing_img)}"
     if col.image_bad:
         detail += f"; not JPEG (media type or bytes): frames {_frames_text(col.image_bad)}"
     size = (col.props.get("image_width"), col.props.get("image_height"))
+    colour = col.props_other.get("image", {}).get("colour")
     if col.image_samples:
         import cv2
 
@@ -538,10 +668,19 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
             if img is None:
                 okimg = False
                 detail += f"; frame {f}: JPEG does not decode"
-            elif None not in size and (img.shape[1], img.shape[0]) != tuple(size):
+                continue
+            rep.image_channels[int(f)] = 1 if img.ndim == 2 else int(img.shape[2])
+            if None not in size and (img.shape[1], img.shape[0]) != tuple(size):
                 okimg = False
                 detail += f"; frame {f}: decoded {img.shape[1]}x{img.shape[0]}, expected {size[0]}x{size[1]}"
-        detail += f"; decoded frames {', '.join(map(str, sorted(col.image_samples)))} OK" if okimg else ""
+            if colour and rep.image_channels[int(f)] != 3:
+                okimg = False
+                detail += f"; frame {f}: gray although the input is colour"
+        if okimg:
+            ch = sorted(set(rep.image_channels.values()))
+            detail += (f"; decoded frames {', '.join(map(str, sorted(col.image_samples)))} OK, "
+                       f"{'/'.join(map(str, ch))} channel(s)"
+                       + ("" if colour is None else f" ({'colour' if colour else 'gray'} input)"))
     checks.append(Check("images", okimg, detail))
 
     # ---- keypoints
@@ -550,14 +689,30 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
         n_all = np.array([v[0] for v in col.kp_frames.values()])
         n_in = np.array([v[1] for v in col.kp_frames.values()])
         n_out = np.array([v[2] for v in col.kp_frames.values()])
-        detail = (f"{len(col.kp_frames)} frames of Points2D on world/camera/image/keypoints, median "
-                  f"{int(np.median(n_all))} keypoints ({int(np.median(n_in))} green inliers, "
-                  f"{int(np.median(n_out))} red outliers)")
+        how = "class" if col.kp_classes else "green/red"
+        detail = (f"{len(col.kp_frames)} frames of Points2D on {E['keypoints']}, median "
+                  f"{int(np.median(n_all))} keypoints ({int(np.median(n_in))} inliers, "
+                  f"{int(np.median(n_out))} outliers by {how})")
     else:
-        detail = "no Points2D on world/camera/image/keypoints"
+        detail = f"no Points2D on {E['keypoints']}"
     if missing_kp:
         detail += f"; frames without keypoints: {_frames_text(missing_kp)}"
     checks.append(Check("keypoints", bool(frames) and not missing_kp, detail))
+    labels = col.annotations.get(E["image"], {})
+    ok_ann = labels.get(1) == "inlier" and labels.get(2) == "outlier"
+    checks.append(Check("keypoint labels", ok_ann if col.kp_classes or labels else None,
+                        f"AnnotationContext on {E['image']}: " + ", ".join(f"{k} {v!r}" for k, v in sorted(labels.items()))
+                        if labels else f"no AnnotationContext on {E['image']}"))
+    n_flow = len(col.flow_frames)
+    checks.append(Check("inlier flow", True if n_flow else None,
+                        f"Arrows2D on {E['flow']} in {n_flow} frames, median "
+                        f"{int(np.median(list(col.flow_frames.values())))} arrows" if n_flow
+                        else f"no Arrows2D on {E['flow']} (the front end gave no match origins)"))
+    n_kf = len(col.keyframe_frames)
+    checks.append(Check("window keyframes", True if n_kf else None,
+                        f"{n_kf} keyframe slot(s) under {E['keyframes']} (Transform3D + Pinhole), logged at "
+                        f"{len(set().union(*col.keyframe_frames.values()))} frames" if n_kf
+                        else "no keyframe frustums (frame-to-frame backend, or no window)"))
 
     # ---- pinhole
     if col.pinholes:
@@ -581,14 +736,12 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     rep.stats = {k: len(v) for k, v in sorted(col.stats.items())}
     full = [k for k, v in col.stats.items() if frames and all(f in v for f in frames)]
     checks.append(Check("time series", bool(col.stats) and bool(full),
-                        (f"{len(col.stats)} series under stats/ ({', '.join(f'{k}: {n}' for k, n in rep.stats.items())}); "
-                         f"{len(full)} cover every frame") if col.stats else "no Scalars under stats/"))
-    # the RANSAC introspection a reviewer looks for: inlier count, inlier ratio, iterations, and the
+                        (f"{len(col.stats)} series under {E['stats']}/ ({', '.join(f'{k}: {n}' for k, n in rep.stats.items())}); "
+                         f"{len(full)} cover every frame") if col.stats else f"no Scalars under {E['stats']}/"))
+    # the RANSAC introspection a reviewer looks for: inlier count, inlier ratio, samples, and the
     # per-frame error when the run had ground truth (panel names from vo.viz.STAT_PANELS)
-    from vo.viz import STAT_PANELS, classify_stat
-
     have = {classify_stat(k) for k, v in col.stats.items() if any(math.isfinite(x) for x in v.values())}
-    wanted = [t for t, _ in STAT_PANELS[:3]] + ([STAT_PANELS[3][0]] if rep.has_ground_truth else [])
+    wanted = [p[0] for p in STAT_PANELS[:3]] + ([STAT_PANELS[3][0]] if rep.has_ground_truth else [])
     lacking = [t for t in wanted if t not in have]
     checks.append(Check("RANSAC time series", not lacking,
                         f"series for: {', '.join(t for t in wanted if t in have)}"
@@ -598,25 +751,39 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     rep.degraded_frames = sum(1 for lv, _ in col.status.values() if lv.upper() != "INFO")
     checks.append(Check("status log", None if not col.status else True,
                         f"{len(col.status)} status lines, {rep.degraded_frames} degraded frames"
-                        if col.status else "no TextLog on log/status"))
-    checks.append(Check("world view coordinates", col.view_coordinates, "ViewCoordinates on world"
-                        if col.view_coordinates else "no ViewCoordinates on world"))
+                        if col.status else f"no TextLog on {E['status']}"))
+    checks.append(Check("world view coordinates", col.view_coordinates, f"ViewCoordinates on {E['world']}"
+                        if col.view_coordinates else f"no ViewCoordinates on {E['world']}"))
 
     # ---- what the blueprint's views show
     if views:
         missing = []
-        for path_, kinds_ in ([("world/camera", ("3D",)), ("world/trajectory/estimate/b0000", ("3D",)),
-                               ("world/points", ("3D",)), ("world/camera/image", ("2D", "3D")),
-                               ("world/camera/image/keypoints", ("2D",))]
-                              + ([("world/trajectory/ground_truth", ("3D",))] if col.gt_strips else [])
-                              + [(f"stats/{k}", ("TimeSeries",)) for k in sorted(col.stats)]):
+        est0 = next(iter(sorted(col.est_blocks)), E["estimate"] + "/b0000")
+        for path_, kinds_ in ([(E["camera"], ("3D",)), (est0, ("3D",)),
+                               (E["points"], ("3D",)), (E["image"], ("2D", "3D")),
+                               (E["keypoints"], ("2D",))]
+                              + ([(E["gt_aligned"], ("3D",)), (E["gt_raw"], ("3D",))] if col.gt_strips else [])
+                              + [(f"{E['stats']}/{k}", ("TimeSeries",)) for k in sorted(col.stats)]):
             if not _views_showing(views, path_, kinds_):
                 missing.append(path_)
-        panels = {k: _views_showing(views, f"stats/{k}", ("TimeSeries",)) for k in sorted(col.stats)}
+        panels = {k: _views_showing(views, f"{E['stats']}/{k}", ("TimeSeries",)) for k in sorted(col.stats)}
         checks.append(Check("blueprint shows the data", not missing,
                             ("every entity is in a view; stats panels: "
                              + "; ".join(f"{k} -> {', '.join(v)}" for k, v in panels.items()))
                             if not missing else f"not shown by any view: {', '.join(missing)}"))
+        # every entity the blueprint names (the logger's declared paths) holds data
+        named = set(blueprint_entities(bool(col.gt_strips)))
+        named |= {v["origin"] for v in views if v["origin"]} | {p_ for v in views for p_ in v["overrides"]}
+        absent = sorted(n for n in named if not any(e == n or e.startswith(n + "/") for e in col.entities))
+        checks.append(Check("blueprint entities exist", not absent,
+                            f"{len(named)} entity paths named, all present" if not absent
+                            else f"named by the blueprint but not in the recording: {', '.join(absent)}"))
+        if col.gt_strips:
+            hidden = [v["name"] for v in views if v["kind"] == "3D"
+                      and v["overrides"].get(E["gt_raw"], {}).get("visible") is False]
+            checks.append(Check("raw ground truth hidden", bool(hidden),
+                                f"{E['gt_raw']} hidden by default in: {', '.join(hidden)}" if hidden
+                                else f"{E['gt_raw']} is visible by default in the 3D view"))
 
     # ---- rerun rrd verify
     if verify:

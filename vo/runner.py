@@ -319,7 +319,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         paths["recording"] = out / "recording.rrd"
         try:
             rec = RecordingLogger(paths["recording"], K=seq.K, image_size=seq.image_size,
-                                  sequence_name=seq.name, gt_poses=gt if has_gt else None)
+                                  sequence_name=seq.name, gt_poses=gt if has_gt else None,
+                                  alignment="se3" if cfg.scale in ("gt", "depth") else "sim3")
         except OSError as exc:
             writer.close()
             raise VOError(str(exc)) from None
@@ -343,9 +344,10 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     bar = _Progress(n, progress)
     t_start = time.perf_counter()
     startup_s = t_start - t0_wall
-    held = {}  # frame index -> (image, i) of provisional frames (see VisualOdometry.take_released)
+    held = {}  # frame index -> (image, i, flow origins) of provisional frames (see VisualOdometry.take_released)
+    tap = _MatchTap(vo) if rec is not None else None
 
-    def emit(r, img, i):
+    def emit(r, img, i, flow_from=None):
         """Write one final frame: trajectory files, per-frame metrics and the recording."""
         nonlocal n_failed
         T = r.T_world_cam
@@ -373,6 +375,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         if rec is not None:
             stats = {"num_matches": r.num_matches, "num_inliers": r.num_inliers,
                      "inlier_ratio": r.inlier_ratio, "ransac_iterations": r.iterations,
+                     "ransac_required": _required_samples(r, cfg),
                      "scale": r.scale, "median_flow_px": r.median_flow}
             if has_gt and i > 0 and np.all(np.isfinite(gt[i])) and np.all(np.isfinite(gt[i - 1])):
                 rot, tdir = _step_errors(poses[-2], T, gt[i - 1], gt[i])
@@ -380,10 +383,12 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 stats["step_tdir_err_deg"] = tdir
                 if cfg.scale in ("gt", "depth"):
                     stats["position_err_m"] = float(np.linalg.norm(T[:3, 3] - gt[i][:3, 3]))
+            src = seq.image_paths[i]
             rec.log_frame(start + stride * i, timestamp=timestamps[i], image=img, T_world_cam=T,
                           keypoints=r.keypoints, inlier_mask=r.inlier_mask, points_world=r.points_world,
                           stats=stats, status=r.status if not r.message or r.status == "ok"
-                          else f"{r.status}: {r.message}")
+                          else f"{r.status}: {r.message}", gt_pose=gt[i] if has_gt else None,
+                          flow_from=flow_from, image_file=src if isinstance(src, Path) else None)
 
     pool = ThreadPoolExecutor(max_workers=1)
     try:
@@ -396,13 +401,16 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             nxt = pool.submit(load, i + 1) if i + 1 < n else None
             g = gt[i] if has_gt else None
             r = vo.process(start + stride * i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
+            ref = tap.origins(r) if tap is not None else None
+            if rec is not None and hasattr(vo, "window_keyframes"):
+                rec.log_window(start + stride * i, timestamp=timestamps[i], keyframes=vo.window_keyframes())
             held_now = r.provisional
             if held_now:
-                held[r.index] = (img, i)
+                held[r.index] = (img, i, ref)
             for rr in vo.take_released():  # held frames whose poses are final now, oldest first
                 emit(rr, *held.pop(rr.index))
             if not held_now:
-                emit(r, img, i)
+                emit(r, img, i, ref)
             bar.update(i + 1, n_failed)
     except KeyboardInterrupt:
         interrupted = True
@@ -535,6 +543,38 @@ def _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrup
         "fps": done / elapsed if elapsed > 0 else 0.0, "elapsed_s": elapsed,
         "counts": counts, "failures": failures, "per_frame": per,
     }
+
+
+class _MatchTap:
+    """The keyframe pixels of each frame's matches, for the recording's flow arrows: wraps the front end's
+    ``track`` and hands out ``Matches.ref`` when the result's keypoints are that call's ``Matches.cur``."""
+
+    def __init__(self, vo):
+        self.last = None
+        fe = getattr(vo, "frontend", None)
+        if fe is not None and callable(getattr(fe, "track", None)):
+            track = fe.track
+
+            def tapped(image):
+                self.last = track(image)
+                return self.last
+            fe.track = tapped
+
+    def origins(self, r):
+        m, self.last = self.last, None
+        if m is None or r.keypoints is None or r.keypoints is not getattr(m, "cur", None):
+            return None
+        return np.asarray(m.ref).copy()
+
+
+def _required_samples(r, cfg) -> float:
+    """The adaptive count N = log(1-p)/log(1-w^s) at the frame's final inlier ratio (NaN without an estimate)."""
+    from ransac import required_iterations
+
+    w = float(r.inlier_ratio)
+    if r.iterations <= 0 or not 0 < w <= 1:
+        return float("nan")
+    return float(required_iterations(w, 8 if cfg.solver == "8pt" else 5, cfg.confidence, cfg.max_iterations))
 
 
 def _input_info(seq, done: int) -> dict:

@@ -1,40 +1,46 @@
 """Rerun recordings of VO runs: one ``.rrd`` file per run, written as the run goes.
 
-Frames and units: poses are 4x4 ``T_world_cam`` (camera-to-world, metres or the run's scale);
-the camera frame is RDF (x right, y down, z forward), so ``world`` is logged with RDF view
-coordinates (the world frame is the first camera's frame in the usual VO set-up). Image points in
-pixels. Timelines: ``frame`` (sequence: the input frame index) and ``time`` (the frame's timestamp
-in seconds: a duration, or an absolute timestamp when the stamps look like Unix epoch seconds).
+Frames and units: poses are 4x4 ``T_world_cam`` (camera-to-world, metres or the run's scale); the
+camera frame is RDF (x right, y down, z forward), so ``world`` is logged with RDF view coordinates.
+``world`` is the estimate's frame. Image points in pixels. Timelines: ``frame`` (sequence: the input
+frame index) and ``time`` (the frame's timestamp in seconds: a duration, or an absolute timestamp when
+the stamps look like Unix epoch seconds).
 
-Entity layout (read back by :mod:`vo.review`)::
+Entity layout (:data:`ENTITY`, read back by :mod:`vo.review`)::
 
-    world                               ViewCoordinates RDF (static)
-    world/camera                        Transform3D (per frame, parent-from-child = world-from-camera)
-                                        + Pinhole (K, resolution, image plane distance)
-    world/camera/image                  EncodedImage (JPEG) per frame
-    world/camera/image/keypoints        Points2D per frame, green = RANSAC inlier, red = outlier
-    world/points                        Points3D: the points triangulated at this frame
-    world/trajectory/estimate/bNNNN     LineStrips3D: the estimated trajectory so far, in blocks
-    world/trajectory/ground_truth       LineStrips3D (static) when ground truth is given
-    stats/<name>                        Scalars per frame (inliers, inlier ratio, iterations, error ...)
-    log/status                          TextLog per frame (``ok`` or why a frame degraded)
+    world                                   ViewCoordinates RDF (static)
+    world/camera                            Transform3D per frame (world-from-camera) + Pinhole
+    world/camera/image                      EncodedImage (JPEG; colour for colour input) + AnnotationContext
+    world/camera/image/keypoints            Points2D, class ids 1 "inlier" / 2 "outlier" / 0 "keypoint"
+    world/camera/image/flow                 Arrows2D: inlier flow, keyframe pixel -> current pixel
+    world/points                            Points3D: the points triangulated at this frame
+    world/keyframes/kNN                     Transform3D + Pinhole: the backend window's keyframes
+    world/trajectory/estimate/bNNNN         LineStrips3D: the estimate so far, in blocks; .../head: its label
+    world/trajectory/ground_truth_aligned   Transform3D: ground truth -> estimate frame (Sim(3) or SE(3)
+                                            fit of the frames so far, re-fitted every flush and at close)
+        .../bNNNN, .../head                 LineStrips3D of the ground truth so far (its own coordinates)
+    world/trajectory/ground_truth_raw       LineStrips3D (static): unaligned ground truth, hidden by default
+    stats/<name>                            Scalars per frame (:data:`STAT_PANELS`)
+    log/status                              TextLog per frame (``ok`` or why a frame degraded)
+    log/legend                              TextDocument: what the colours are, the current alignment
 
-The estimated trajectory avoids O(N^2) data: poses are grouped in blocks of ``TRAJECTORY_BLOCK``
-frames; at frame i only the strip of the current block (at most ``TRAJECTORY_BLOCK + 1`` points,
-starting at the last point of the previous block) is re-logged on its own entity. Finished blocks
-are never overwritten, so the viewer's ordinary latest-at query at any time cursor shows the whole
-trajectory up to that frame, with no time-range settings needed.
+Alignment: with pairs (estimate p_e, ground truth p_g) the fit is ``p_g ~ s R p_e + t`` (Umeyama, as
+:func:`vo.eval.align.align`, the same pairs as ``metrics.json``); the ground truth is drawn at
+``R^T (p_g - t) / s``, so distances in the 3-D view are in estimate units and ``s`` x the RMSE between
+the estimate and the drawn ground truth is the ATE in metres. The final fit is also the ``alignment``
+recording property (mode, scale, ate_rmse_m, frames).
 
-Writing cost: frames are buffered and sent every ``flush_every`` frames as one column chunk per
-entity (``send_columns``), so the SDK is called a few times per flush rather than ~12 times per
-frame; JPEG encoding runs on a worker thread. A blueprint (3-D world view, camera image with
-keypoints, time-series panels, status log) is sent once, when the file is opened; the viewer opens
-on the ``frame`` timeline at the latest frame.
+Trajectories avoid O(N^2) data: points are grouped in blocks of ``TRAJECTORY_BLOCK``; at each frame
+only the current block's strip is re-logged, so the viewer's latest-at query shows the whole path.
+Frames are buffered and sent every ``flush_every`` frames as one column chunk per entity; JPEG encoding
+runs on a worker thread. A blueprint is sent when the file is opened and again at close, then with
+y ranges from 0 to the data's maximum for the quantities that start at 0.
 """
 from __future__ import annotations
 
 import atexit
 import math
+import re
 import threading
 import weakref
 from pathlib import Path
@@ -50,10 +56,10 @@ def writer_stuck() -> bool:
     return bool(_STUCK)
 
 
-__all__ = ["RecordingLogger", "TRAJECTORY_BLOCK", "ENTITY", "STAT_PANELS", "OTHER_PANEL", "classify_stat",
-           "writer_stuck"]
+__all__ = ["RecordingLogger", "TRAJECTORY_BLOCK", "ENTITY", "STAT_PANELS", "OTHER_PANEL", "KEYPOINT_CLASSES",
+           "classify_stat", "block_index", "blueprint_entities", "writer_stuck"]
 
-#: poses per trajectory block entity (see the module docstring)
+#: points per trajectory block entity (see the module docstring)
 TRAJECTORY_BLOCK = 64
 
 ENTITY = {
@@ -61,39 +67,69 @@ ENTITY = {
     "camera": "world/camera",
     "image": "world/camera/image",
     "keypoints": "world/camera/image/keypoints",
+    "flow": "world/camera/image/flow",
     "points": "world/points",
+    "keyframes": "world/keyframes",
     "estimate": "world/trajectory/estimate",
-    "ground_truth": "world/trajectory/ground_truth",
+    "gt_aligned": "world/trajectory/ground_truth_aligned",
+    "gt_raw": "world/trajectory/ground_truth_raw",
     "stats": "stats",
     "status": "log/status",
+    "legend": "log/legend",
 }
 
-_GREEN = np.array([40, 220, 60, 255], dtype=np.uint8)
-_RED = np.array([235, 50, 40, 255], dtype=np.uint8)
-_YELLOW = np.array([240, 210, 40, 255], dtype=np.uint8)
+#: keypoint class ids of the AnnotationContext on ``world/camera/image``: (id, label, RGBA)
+KEYPOINT_CLASSES = ((0, "keypoint", (240, 210, 40, 255)), (1, "inlier", (40, 220, 60, 255)),
+                    (2, "outlier", (235, 50, 40, 255)))
 _EST_COLOR = [255, 140, 0]
 _GT_COLOR = [60, 140, 255]
+_GT_RAW_COLOR = [150, 150, 170]
+_KF_COLOR = [255, 200, 120]
 _POINT_COLOR = [200, 200, 200]
 
-# Time-series panels of the blueprint: (title, stat names). The blueprint is sent once, when the file
-# is opened, so it cannot depend on the names a run uses: known names go to their panel and every
-# other ``stats/<name>`` lands in the catch-all "Other stats" panel.
+# Time-series panels: (title, stat names, y axis: "zero" from 0 up, "unit" 0..1, None automatic). Known
+# names go to their panel, every other ``stats/<name>`` to the catch-all OTHER_PANEL.
 STAT_PANELS = (
-    ("Inliers and matches", ("num_inliers", "num_matches", "num_tracks", "num_features", "inliers")),
-    ("Inlier ratio", ("inlier_ratio",)),
-    ("RANSAC iterations", ("ransac_iterations", "iterations", "num_iterations")),
-    ("Per-frame error", ("ate_m", "ate", "error", "position_err_m", "ate_error", "trans_err_m")),
-    ("Per-step angular error (deg)", ("step_rot_err_deg", "step_tdir_err_deg", "rot_err_deg")),
+    ("Inliers and matches", ("num_inliers", "num_matches", "num_tracks", "num_features", "inliers"), "zero"),
+    ("Inlier ratio", ("inlier_ratio",), "unit"),
+    ("RANSAC samples", ("ransac_iterations", "ransac_required", "iterations", "num_iterations"), "zero"),
+    ("Position error (m)", ("ate_m", "ate", "error", "position_err_m", "ate_error", "trans_err_m"), "zero"),
+    ("Step error (deg)", ("step_rot_err_deg", "step_tdir_err_deg", "rot_err_deg"), "zero"),
+    ("Scale", ("scale",), None),
+    ("Flow (px)", ("median_flow_px",), "zero"),
 )
-OTHER_PANEL = "Other stats"
+OTHER_PANEL = "Other"
+# legend names of the series (the entity name otherwise)
+_SERIES_NAMES = {
+    "num_inliers": "inliers", "num_matches": "matches", "num_features": "features", "inlier_ratio": "inlier ratio",
+    "ransac_iterations": "samples drawn", "ransac_required": "adaptive N at the final inlier ratio",
+    "ate_m": "ATE per frame (sim3-aligned)", "position_err_m": "position error (unaligned)",
+    "step_rot_err_deg": "rotation", "step_tdir_err_deg": "translation direction",
+    "scale": "scale (step length / unit)", "median_flow_px": "median flow vs keyframe",
+}
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
 
 
 def classify_stat(name: str) -> str:
     """Title of the blueprint time-series panel that shows ``stats/<name>``."""
-    for title, names in STAT_PANELS:
+    for title, names, _ in STAT_PANELS:
         if name in names:
             return title
     return OTHER_PANEL
+
+
+def block_index(path: str, prefix: str) -> int | None:
+    """Block number of a trajectory block entity ``<prefix>/bNNNN``, else None."""
+    m = re.fullmatch(re.escape(prefix.strip("/")) + r"/b(\d+)", path.strip("/"))
+    return int(m.group(1)) if m else None
+
+
+def blueprint_entities(has_ground_truth: bool) -> list[str]:
+    """Entity paths the blueprint names (view origins, contents and overrides), for :mod:`vo.review`."""
+    names = [ENTITY[k] for k in ("world", "camera", "image", "keypoints", "points", "estimate", "status", "legend")]
+    if has_ground_truth:
+        names += [ENTITY["gt_aligned"], ENTITY["gt_raw"]]
+    return names + [ENTITY["stats"]]
 
 
 _OPEN_LOGGERS: "weakref.WeakSet[RecordingLogger]" = weakref.WeakSet()
@@ -115,7 +151,6 @@ def _epoch_like(t: float) -> bool:
     return t > 1e8
 
 
-
 def _time_panel(rrb):
     """The time panel on the frame timeline, collapsed; "following" the latest frame where this rerun-sdk
     has a play state (rerun-sdk 0.46 has no such argument)."""
@@ -126,23 +161,45 @@ def _time_panel(rrb):
         kw["play_state"] = "following"
     return rrb.TimePanel(**kw)
 
+
+class _Blocks:
+    """A polyline grown one point at a time, as LineStrips3D blocks ``<prefix>/bNNNN`` of at most
+    TRAJECTORY_BLOCK + 1 points (a block starts at the previous block's last point unless ``connect`` is
+    False, e.g. after a gap in the ground truth)."""
+
+    def __init__(self, prefix: str):
+        self.prefix = prefix
+        self.block = -1
+        self.count = 0  # points in the current block that are its own (not the connecting one)
+        self.pts: list[np.ndarray] = []
+
+    def add(self, pos: np.ndarray, connect: bool = True) -> tuple[str, np.ndarray, bool]:
+        new = self.block < 0 or self.count >= TRAJECTORY_BLOCK or not connect
+        if new:
+            self.pts = [self.pts[-1]] if (connect and self.pts) else []
+            self.block += 1
+            self.count = 0
+        self.pts.append(pos)
+        self.count += 1
+        return f"{self.prefix}/b{self.block:04d}", np.asarray(self.pts, dtype=np.float32), new
+
+
 class RecordingLogger:
     """Writes a Rerun recording of a VO run to ``path`` (headless: no viewer is spawned).
 
-    ``K`` is the 3x3 pinhole matrix in pixels, ``image_size`` (width, height) in pixels,
-    ``gt_poses`` (N, 4, 4) ground-truth ``T_world_cam`` (NaN rows allowed); ``gt_poses[k]`` belongs to
-    frame ``k + gt_frame_offset``, and by default (None) ``gt_poses[0]`` is the first frame logged.
-    With ``align_gt`` (default) the ground truth is rigidly re-based at the first logged frame so
-    that it starts at the estimated pose of that frame (a no-op when the estimate already starts at
-    the ground-truth pose); its scale is left as is. Frames are sent and flushed to disk every
-    ``flush_every`` frames, so a killed run keeps what was flushed; :meth:`close` (also run by the
-    context manager, on garbage collection and at interpreter exit) sends the rest and writes the
-    file footer. Construction raises ValueError for bad arguments and OSError when ``path`` cannot
-    be written.
+    ``K`` is the 3x3 pinhole matrix in pixels, ``image_size`` (width, height) in pixels, ``gt_poses``
+    (N, 4, 4) ground-truth ``T_world_cam`` (NaN rows allowed). A frame's ground truth is the ``gt_pose``
+    given to :meth:`log_frame`, else ``gt_poses[i - gt_frame_offset]``, else (offset None) the n-th
+    logged frame's is ``gt_poses[n]``. ``alignment`` ("sim3" for relative scale, "se3" for metric scale
+    modes) is how the ground truth is brought into the estimate's frame (module docstring). Frames are
+    sent and flushed to disk every ``flush_every`` frames, so a killed run keeps what was flushed;
+    :meth:`close` (also run by the context manager, on garbage collection and at interpreter exit) sends
+    the rest, the final alignment and blueprint, and writes the file footer. Construction raises
+    ValueError for bad arguments and OSError when ``path`` cannot be written.
     """
 
     def __init__(self, path, *, K, image_size, sequence_name: str, gt_poses=None,
-                 jpeg_quality: int = 75, flush_every: int = 20, align_gt: bool = True,
+                 jpeg_quality: int = 75, flush_every: int = 20, alignment: str = "sim3",
                  image_plane_distance: float | None = None, gt_frame_offset: int | None = None,
                  encode_in_thread: bool = True):
         global _ATEXIT_REGISTERED
@@ -169,6 +226,8 @@ class RecordingLogger:
             raise ValueError(f"jpeg_quality: expected an integer in [1, 100], got {jpeg_quality!r}")
         if not isinstance(flush_every, (int, np.integer)) or flush_every < 1:
             raise ValueError(f"flush_every: expected a positive integer, got {flush_every!r}")
+        if alignment not in ("sim3", "se3"):
+            raise ValueError(f"alignment: expected 'sim3' or 'se3', got {alignment!r}")
         self.jpeg_quality = int(jpeg_quality)
         self.flush_every = int(flush_every)
         self.flush_timeout_s = 30.0  # longest wait for the file writer (a full disk would block forever)
@@ -180,26 +239,38 @@ class RecordingLogger:
             if gt.ndim != 3 or gt.shape[1:] != (4, 4):
                 raise ValueError(f"gt_poses: expected shape (N, 4, 4), got {gt.shape}")
             self._gt = gt
-        self._align_gt = bool(align_gt)
+        self.alignment_mode = alignment
         self._gt_offset = None if gt_frame_offset is None else int(gt_frame_offset)
         self._fixed_plane = None if image_plane_distance is None else float(image_plane_distance)
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.rec = rr.RecordingStream("vo", recording_id=None)
         self.frames_logged = 0
-        self._block_pts: list[np.ndarray] = []  # positions of the current trajectory block
-        self._block_id = -1
-        self._last_pos: np.ndarray | None = None
+        self._est = _Blocks(ENTITY["estimate"])
+        self._gt_blocks = _Blocks(ENTITY["gt_aligned"])
+        self._gt_prev_frame = False  # whether the previous logged frame had ground truth
+        self._pairs_est: list[np.ndarray] = []  # positions with ground truth, for the alignment
+        self._pairs_gt: list[np.ndarray] = []
+        self._first_pair = None  # (T_est, T_gt) of the first frame with ground truth
+        self._pairs_aligned = 0  # pairs the logged alignment was fitted on
+        self.alignment = None  # the latest fit: dict(mode, scale, R, t, ate_rmse_m, frames)
+        self._last_row = None  # (frame, timestamp) of the last logged frame
         self._plane = None
         self._extent_lo = self._extent_hi = None
         self._time_as_timestamp = None
-        self._gt_logged = False
         self._pending: dict[str, list] = {}
         self._encode_in_thread = bool(encode_in_thread)
         self._pool = None
+        self._colour = None  # whether the input files are colour (probed on the first image_file)
+        self._window = None  # (frames, poses) of the keyframes last logged
+        self._window_slots = 0
+        self._stat_max: dict[str, float] = {}
+        self._series_styled: set[str] = set()
         self._pinhole_key = ENTITY["camera"] + "#pinhole"  # same entity, separate buffer
         self._kinds = {ENTITY["camera"]: "pose", ENTITY["image"]: "image", ENTITY["keypoints"]: "keypoints",
-                       ENTITY["points"]: "points", ENTITY["status"]: "text", self._pinhole_key: "pinhole"}
+                       ENTITY["flow"]: "arrows", ENTITY["points"]: "points", ENTITY["status"]: "text",
+                       self._pinhole_key: "pinhole", ENTITY["estimate"] + "/head": "head",
+                       ENTITY["gt_aligned"] + "/head": "head"}
 
         try:
             self.rec.save(self.path, default_blueprint=self._blueprint())
@@ -213,34 +284,69 @@ class RecordingLogger:
             has_ground_truth=self._gt is not None,
             image_width=w, image_height=h,
             K=K.ravel().tolist(),
+            alignment=self.alignment_mode if self._gt is not None else "none",
         ))
         self.rec.log(ENTITY["world"], rr.ViewCoordinates.RDF, static=True)
         # per-entity styling that never changes: logged once, statically
-        self.rec.log(ENTITY["keypoints"], rr.Points2D.from_fields(radii=[2.0]), static=True)
+        self.rec.log(ENTITY["image"], rr.AnnotationContext(
+            [rr.AnnotationInfo(id=i, label=lab, color=c) for i, lab, c in KEYPOINT_CLASSES]), static=True)
+        self.rec.log(ENTITY["keypoints"], rr.Points2D.from_fields(radii=[2.5]), static=True)
+        self.rec.log(ENTITY["flow"], rr.Arrows2D.from_fields(radii=[0.75]), static=True)
         self.rec.log(ENTITY["points"], rr.Points3D.from_fields(colors=[_POINT_COLOR], radii=[-1.5]), static=True)
-        if self._gt is not None and not self._align_gt:
-            self._log_gt(np.eye(4))
+        self.rec.log(ENTITY["estimate"] + "/head", rr.Points3D.from_fields(
+            labels=["estimate"], colors=[_EST_COLOR], radii=[-4.0], show_labels=True), static=True)
+        if self._gt is None:  # nothing to align: the legend never changes
+            unit = "m" if self.alignment_mode == "se3" else "relative scale, no ground truth to fix it"
+            self.rec.log(ENTITY["legend"], rr.TextDocument(f"**orange**: estimate (`{ENTITY['estimate']}`, {unit})",
+                                                           media_type="text/markdown"), static=True)
+        else:
+            self._log_gt_raw()
+            self.rec.log(ENTITY["gt_aligned"] + "/head", rr.Points3D.from_fields(
+                colors=[_GT_COLOR], radii=[-4.0], show_labels=True), static=True)
 
     # ------------------------------------------------------------------------------ blueprint
-    def _blueprint(self):
+    def _blueprint(self, final: bool = False):
+        """The layout (3-D view and image large, time series in two tab groups, legend and status log);
+        ``final``: with y ranges from the data (0 to the maximum where the quantity starts at 0)."""
         import rerun.blueprint as rrb
 
         st = ENTITY["stats"]
-        series = [rrb.TimeSeriesView(name=title, origin=st, contents=[f"+ {st}/{n}" for n in names])
-                  for title, names in STAT_PANELS]
-        known = [n for _, names in STAT_PANELS for n in names]
-        series.append(rrb.TimeSeriesView(name=OTHER_PANEL, origin=st,
-                                         contents=[f"+ {st}/**"] + [f"- {st}/{n}" for n in known]))
+
+        def series(title, names, axis):
+            kw = {}
+            top = max((self._stat_max.get(n, -math.inf) for n in names), default=-math.inf)
+            if axis == "unit":
+                kw["axis_y"] = rrb.ScalarAxis(range=(0.0, 1.05))
+            elif axis == "zero" and final and math.isfinite(top) and top > 0:
+                kw["axis_y"] = rrb.ScalarAxis(range=(0.0, 1.08 * top))
+            return rrb.TimeSeriesView(name=title, origin=st, contents=[f"+ {st}/{n}" for n in names],
+                                      plot_legend=rrb.PlotLegend(corner="LeftTop"), **kw)
+
+        panels = [series(*p) for p in STAT_PANELS]
+        known = [n for _, names, _ in STAT_PANELS for n in names]
+        other = rrb.TimeSeriesView(name=OTHER_PANEL, origin=st,
+                                   contents=[f"+ {st}/**"] + [f"- {st}/{n}" for n in known])
+        overrides = {}
+        if self._gt is not None:
+            overrides[ENTITY["gt_raw"]] = rrb.EntityBehavior(visible=False)
+        title = ("3D: estimate (orange) and ground truth (blue, aligned)" if self._gt is not None
+                 else "3D: estimate (orange)")
         return rrb.Blueprint(
             rrb.Horizontal(
-                rrb.Spatial3DView(name="World: camera, trajectories, points", origin=ENTITY["world"]),
                 rrb.Vertical(
-                    rrb.Spatial2DView(name="Camera image and keypoints", origin=ENTITY["image"]),
-                    rrb.Grid(*series),
-                    rrb.TextLogView(name="Status", origin="log"),
-                    row_shares=[3, 3, 1],
+                    rrb.Spatial3DView(name=title, origin=ENTITY["world"], overrides=overrides),
+                    rrb.TextDocumentView(name="Legend", origin=ENTITY["legend"]),
+                    row_shares=[6, 1],
                 ),
-                column_shares=[3, 2],
+                rrb.Vertical(
+                    rrb.Spatial2DView(name="Camera: keypoints (inlier, outlier) and inlier flow",
+                                      origin=ENTITY["image"]),
+                    rrb.Tabs(*panels[:3], name="RANSAC"),
+                    rrb.Tabs(*panels[3:], other, rrb.TextLogView(name="Status", origin=ENTITY["status"]),
+                             name="Accuracy and motion"),
+                    row_shares=[2, 2, 2],
+                ),
+                column_shares=[11, 10],
             ),
             # open on the frame timeline at the latest frame: the whole trajectory is in view at once
             _time_panel(rrb),
@@ -248,20 +354,89 @@ class RecordingLogger:
         )
 
     # ------------------------------------------------------------------------------ pieces
-    def _log_gt(self, T_fix: np.ndarray) -> None:
+    def _log_gt_raw(self) -> None:
         rr = self._rr
-        pos = (T_fix @ self._gt)[:, :3, 3]
+        pos = self._gt[:, :3, 3]
         ok = np.all(np.isfinite(pos), axis=1)
-        # split the polyline where ground truth is missing
-        strips = []
+        strips = []  # split the polyline where ground truth is missing
         idx = np.flatnonzero(ok)
         if idx.size:
             breaks = np.flatnonzero(np.diff(idx) > 1) + 1
-            for run in np.split(idx, breaks):
-                strips.append(pos[run])
-        self.rec.log(ENTITY["ground_truth"], rr.LineStrips3D(strips, colors=_GT_COLOR, radii=-1.0),
+            strips = [pos[run] for run in np.split(idx, breaks)]
+        self.rec.log(ENTITY["gt_raw"], rr.LineStrips3D(strips, colors=_GT_RAW_COLOR, radii=-1.0,
+                                                       labels=["ground truth (raw, unaligned)"] * len(strips)),
                      static=True)
-        self._gt_logged = True
+
+    def _gt_of(self, i: int, gt_pose) -> np.ndarray | None:
+        if gt_pose is not None:
+            g = np.asarray(gt_pose, dtype=np.float64)
+            if g.shape != (4, 4):
+                raise ValueError(f"gt_pose: expected a 4x4 pose, got shape {g.shape}")
+        elif self._gt is None:
+            return None
+        else:
+            k = self.frames_logged if self._gt_offset is None else i - self._gt_offset
+            if not 0 <= k < len(self._gt):
+                return None
+            g = self._gt[k]
+        return g if np.all(np.isfinite(g)) else None
+
+    def _fit(self) -> dict | None:
+        """The alignment of the pairs so far (module docstring); the first pair's rigid offset while a
+        Sim(3)/SE(3) fit is not possible yet."""
+        from vo.errors import VOError
+        from vo.eval.align import umeyama
+
+        n = len(self._pairs_est)
+        if n == 0:
+            return None
+        est = np.asarray(self._pairs_est)
+        gt = np.asarray(self._pairs_gt)
+        mode = self.alignment_mode
+        try:
+            if n < 3:
+                raise VOError("too few pairs")
+            s, R, t = umeyama(est, gt, with_scale=mode == "sim3")
+        except VOError:
+            Te, Tg = self._first_pair  # gt ~ T_gt T_est^-1 est
+            M = Tg @ np.linalg.inv(Te)
+            mode, s, R, t = "origin", 1.0, M[:3, :3], M[:3, 3]
+        res = gt - (s * est @ R.T + t)
+        rmse = float(np.sqrt(np.mean(np.einsum("ij,ij->i", res, res))))
+        return {"mode": mode, "scale": float(s), "R": R, "t": t, "ate_rmse_m": rmse, "frames": n}
+
+    def _alignment_text(self, a: dict) -> str:
+        if a["mode"] == "origin":
+            return "ground truth (aligned: first pose)"
+        if a["mode"] == "se3":
+            return "ground truth (aligned: se3)"
+        return f"ground truth (aligned: sim3, scale {a['scale']:.4g})"
+
+    def _log_alignment(self) -> None:
+        """Re-fit the alignment on the pairs so far and log it at the last logged frame."""
+        rr = self._rr
+        if self._last_row is None or len(self._pairs_est) == self._pairs_aligned:
+            return
+        a = self._fit()
+        if a is None:
+            return
+        self.alignment = a
+        self._pairs_aligned = a["frames"]
+        s, R, t = a["scale"], a["R"], a["t"]
+        M = R.T / s  # estimate frame from ground truth frame: R^T (p_g - t) / s
+        idx = self._indexes([self._last_row])
+        self.rec.send_columns(ENTITY["gt_aligned"], indexes=idx, columns=rr.Transform3D.columns(
+            translation=[-(R.T @ t) / s], mat3x3=[M]))
+        label = self._alignment_text(a)
+        self.rec.send_columns(ENTITY["gt_aligned"] + "/head", indexes=idx,
+                              columns=rr.Points3D.columns(labels=[label]))
+        unit = "m" if self.alignment_mode == "se3" else "estimate units"
+        md = (f"**orange**: estimate (`{ENTITY['estimate']}`, {unit})  \n"
+              f"**blue**: {label}, fitted on the {a['frames']} frames so far, ATE {a['ate_rmse_m']:.4g} m "
+              f"(`{ENTITY['gt_aligned']}`)  \n"
+              f"**grey** (hidden, toggle it in the 3D view): ground truth as given (`{ENTITY['gt_raw']}`)")
+        self.rec.send_columns(ENTITY["legend"], indexes=idx,
+                              columns=rr.TextDocument.columns(text=[md], media_type=["text/markdown"]))
 
     def _plane_distance(self, pos: np.ndarray) -> float:
         """Image-plane distance for the Pinhole: ~4 % of the trajectory extent, in powers of two."""
@@ -278,17 +453,12 @@ class RecordingLogger:
         # quantised so the Pinhole is re-logged only O(log extent) times
         return 2.0 ** math.ceil(math.log2(want))
 
-    def _trajectory_row(self, pos: np.ndarray) -> tuple[str, np.ndarray]:
-        block = self.frames_logged // TRAJECTORY_BLOCK
-        if block != self._block_id:
-            # a new block starts at the previous block's last point so the polyline stays connected
-            self._block_pts = [] if self._last_pos is None else [self._last_pos]
-            self._block_id = block
-            self.rec.log(f"{ENTITY['estimate']}/b{block:04d}",
-                         self._rr.LineStrips3D.from_fields(colors=[_EST_COLOR], radii=[-3.0]), static=True)
-        self._block_pts.append(pos)
-        self._last_pos = pos
-        return f"{ENTITY['estimate']}/b{block:04d}", np.asarray(self._block_pts, dtype=np.float32)
+    def _strip_row(self, blocks: _Blocks, pos: np.ndarray, color, radius: float, connect: bool = True):
+        ent, strip, new = blocks.add(pos, connect)
+        if new:
+            self.rec.log(ent, self._rr.LineStrips3D.from_fields(colors=[color], radii=[radius]), static=True)
+            self._kinds[ent] = "strip"
+        return ent, strip
 
     def _encode(self, image: np.ndarray) -> bytes:
         import cv2
@@ -303,20 +473,71 @@ class RecordingLogger:
             raise ValueError("image: JPEG encoding failed")
         return buf.tobytes()
 
-    def _encode_async(self, image):
-        """JPEG-encode on a worker thread (OpenCV releases the GIL); the future is resolved at emit."""
-        img = np.asarray(image)
+    def _encode_file(self, path: Path, fallback) -> bytes:
+        """The colour image of ``path`` as JPEG (a JPEG file as it is); ``fallback`` (the gray frame) when
+        the file cannot be read or has another size."""
+        import cv2
+
+        try:
+            if path.suffix.lower() in (".jpg", ".jpeg"):
+                data = path.read_bytes()
+                img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_REDUCED_COLOR_8)
+                if img is not None:  # a cheap size check on the 1/8 decode
+                    w, h = self.image_size
+                    if (img.shape[1], img.shape[0]) == ((w + 7) // 8, (h + 7) // 8):
+                        return data
+            else:
+                img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                if img is not None and (img.shape[1], img.shape[0]) == self.image_size:
+                    return self._encode(img)
+        except OSError:
+            pass
+        if fallback is None:
+            raise ValueError(f"image_file: {path} cannot be read")
+        return self._encode(fallback)
+
+    def _is_colour(self, path: Path) -> bool:
+        import cv2
+
+        if path.suffix.lower() not in _IMAGE_SUFFIXES or not path.is_file():
+            return False
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None or img.ndim != 3 or img.shape[2] < 3 or img.dtype != np.uint8:
+            return False
+        c = img[..., :3]
+        return not (np.array_equal(c[..., 0], c[..., 1]) and np.array_equal(c[..., 1], c[..., 2]))
+
+    def _check_image(self, img) -> np.ndarray:
+        img = np.asarray(img)
         if img.dtype != np.uint8:
             raise ValueError(f"image: expected uint8 (gray or BGR), got dtype {img.dtype}")
         if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (1, 3))):
             raise ValueError(f"image: expected shape (H, W) or (H, W, 3), got {img.shape}")
+        return img
+
+    def _encode_async(self, image, image_file=None):
+        """JPEG-encode on a worker thread (OpenCV releases the GIL); the future is resolved at emit."""
+        img = None if image is None else self._check_image(image)
+        path = None
+        if image_file is not None:
+            path = Path(image_file)
+            if self._colour is None:
+                self._colour = self._is_colour(path)
+            if not self._colour:
+                path = None
+        if path is None and img is None:
+            return None
+        if path is not None:
+            job, args = self._encode_file, (path, None if img is None else img.copy())
+        else:
+            job, args = self._encode, (img.copy(),)  # copy: the caller may reuse its buffer
         if not self._encode_in_thread:
-            return self._encode(img)
+            return job(*args)
         if self._pool is None:
             from concurrent.futures import ThreadPoolExecutor
 
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo-jpeg")
-        return self._pool.submit(self._encode, img.copy())  # copy: the caller may reuse its buffer
+        return self._pool.submit(job, *args)
 
     def _buf(self, entity: str) -> list:
         return self._pending.setdefault(entity, [])
@@ -347,18 +568,35 @@ class RecordingLogger:
                                           resolution=np.tile(np.asarray(self.image_size, float), (n, 1)),
                                           camera_xyz=[rr.ViewCoordinates.RDF] * n,
                                           image_plane_distance=[r[2] for r in rows])
+            elif kind == "keyframe":
+                n = len(rows)
+                cols = list(rr.Transform3D.columns(translation=np.stack([r[2] for r in rows]),
+                                                   mat3x3=np.stack([r[3] for r in rows])))
+                cols += list(rr.Pinhole.columns(image_from_camera=np.repeat(self.K[None], n, axis=0),
+                                                resolution=np.tile(np.asarray(self.image_size, float), (n, 1)),
+                                                camera_xyz=[rr.ViewCoordinates.RDF] * n,
+                                                image_plane_distance=[r[4] for r in rows],
+                                                color=[_KF_COLOR] * n, line_width=[1.0] * n))
+            elif kind == "clear":
+                cols = rr.Clear.columns(is_recursive=[False] * len(rows))
             elif kind == "image":
                 blobs = [r[2] if isinstance(r[2], bytes) else r[2].result() for r in rows]
                 cols = rr.EncodedImage.columns(blob=blobs, media_type=["image/jpeg"] * len(rows))
             elif kind == "keypoints":
                 lengths = [len(r[2]) for r in rows]
                 cols = rr.Points2D.columns(positions=np.concatenate([r[2] for r in rows]).reshape(-1, 2),
-                                           colors=np.concatenate([r[3] for r in rows]).reshape(-1, 4)
-                                           ).partition(lengths)
+                                           class_ids=np.concatenate([r[3] for r in rows])).partition(lengths)
+            elif kind == "arrows":
+                lengths = [len(r[2]) for r in rows]
+                cols = rr.Arrows2D.columns(origins=np.concatenate([r[2] for r in rows]).reshape(-1, 2),
+                                           vectors=np.concatenate([r[3] for r in rows]).reshape(-1, 2),
+                                           class_ids=np.ones(sum(lengths), np.uint16)).partition(lengths)
             elif kind == "points":
                 lengths = [len(r[2]) for r in rows]
                 cols = rr.Points3D.columns(positions=np.concatenate([r[2] for r in rows]).reshape(-1, 3)
                                            ).partition(lengths)
+            elif kind == "head":
+                cols = rr.Points3D.columns(positions=np.stack([r[2] for r in rows]).astype(np.float32))
             elif kind == "strip":
                 cols = rr.LineStrips3D.columns(strips=[r[2] for r in rows])
             elif kind == "scalar":
@@ -369,16 +607,32 @@ class RecordingLogger:
                 raise AssertionError(kind)
             self.rec.send_columns(entity.split("#")[0], indexes=idx, columns=cols)
 
+    def _style_series(self, name: str) -> None:
+        if name in self._series_styled:
+            return
+        self._series_styled.add(name)
+        self.rec.log(f"{ENTITY['stats']}/{name}", self._rr.SeriesLines(names=[_SERIES_NAMES.get(name, name)]),
+                     static=True)
+
+    def _note_max(self, name: str, values) -> None:
+        v = np.asarray(values, dtype=np.float64)
+        v = v[np.isfinite(v)]
+        if v.size:
+            self._stat_max[name] = max(self._stat_max.get(name, -math.inf), float(v.max()))
+
     # ------------------------------------------------------------------------------ public
     def log_frame(self, i: int, *, timestamp: float, image=None, T_world_cam, keypoints=None,
-                  inlier_mask=None, points_world=None, stats=None, status: str = "ok") -> None:
-        """Log frame ``i``: image, camera pose, keypoints (px), triangulated points, stats, status.
+                  inlier_mask=None, points_world=None, stats=None, status: str = "ok", gt_pose=None,
+                  flow_from=None, image_file=None) -> None:
+        """Log frame ``i``: image, camera pose, keypoints (px), flow, triangulated points, stats, status.
 
-        ``T_world_cam`` is the 4x4 camera-to-world pose; ``keypoints`` (M, 2) pixels with
-        ``inlier_mask`` (M,) bool (green inliers, red outliers; all yellow without a mask);
-        ``points_world`` (P, 3) in the world frame; ``stats`` maps names to floats, each logged as
-        ``stats/<name>``; ``status`` is "ok" or a short reason the frame degraded. Frames are
-        buffered and sent every ``flush_every`` frames (and by :meth:`flush` / :meth:`close`).
+        ``T_world_cam`` is the 4x4 camera-to-world pose; ``keypoints`` (M, 2) pixels with ``inlier_mask``
+        (M,) bool (classes inlier / outlier; "keypoint" without a mask); ``flow_from`` (M, 2) the pixels
+        the keypoints were matched from (the keyframe's): inliers are drawn as arrows from there;
+        ``points_world`` (P, 3) in the world frame; ``stats`` maps names to floats (``stats/<name>``);
+        ``status`` is "ok" or a short reason the frame degraded; ``gt_pose`` the frame's ground truth
+        (see the class docstring); ``image_file`` the frame's file: shown in colour when the input is
+        colour (``image``, gray, otherwise). Frames are sent every ``flush_every`` frames.
         """
         if self._closed:
             raise ValueError("RecordingLogger.log_frame: the logger is closed")
@@ -390,21 +644,29 @@ class RecordingLogger:
             raise ValueError(f"timestamp: expected a finite number of seconds, got {timestamp!r}")
         i = int(i)
         # validate and convert everything before buffering anything, so a bad frame leaves no trace
-        blob = self._encode_async(image) if image is not None else None
-        kp_row = None
+        g = self._gt_of(i, gt_pose)
+        if image is not None:
+            self._check_image(image)
+        kp_row = flow_row = None
         if keypoints is not None:
             kp = np.asarray(keypoints, dtype=np.float32)
             if kp.size and (kp.ndim != 2 or kp.shape[1] != 2):
                 raise ValueError(f"keypoints: expected shape (M, 2) in pixels, got {kp.shape}")
             kp = kp.reshape(-1, 2)
             if inlier_mask is None:
-                colors = np.broadcast_to(_YELLOW, (kp.shape[0], 4))
+                classes = np.zeros(kp.shape[0], np.uint16)
+                m = None
             else:
                 m = np.asarray(inlier_mask, dtype=bool).ravel()
                 if m.shape[0] != kp.shape[0]:
                     raise ValueError(f"inlier_mask: {m.shape[0]} entries for {kp.shape[0]} keypoints")
-                colors = np.where(m[:, None], _GREEN, _RED)
-            kp_row = (kp, colors)
+                classes = np.where(m, 1, 2).astype(np.uint16)
+            kp_row = (kp, classes)
+            if flow_from is not None and m is not None:
+                ref = np.asarray(flow_from, dtype=np.float32).reshape(-1, 2)
+                if ref.shape != kp.shape:
+                    raise ValueError(f"flow_from: {ref.shape[0]} points for {kp.shape[0]} keypoints")
+                flow_row = (ref[m], kp[m] - ref[m])
         pts = None
         if points_world is not None:
             P = np.asarray(points_world, dtype=np.float32)
@@ -420,43 +682,79 @@ class RecordingLogger:
                 except (TypeError, ValueError):
                     raise ValueError(f"stats[{name!r}]: expected a number, got {value!r}") from None
                 stat_rows.append((str(name), v))
+        blob = self._encode_async(image, image_file)
 
         if self._time_as_timestamp is None:
             self._time_as_timestamp = _epoch_like(ts)
-        if self._gt is not None and not self._gt_logged:
-            T_fix = np.eye(4)
-            k = 0 if self._gt_offset is None else i - self._gt_offset
-            if self._align_gt and 0 <= k < len(self._gt) and np.all(np.isfinite(self._gt[k])):
-                T_fix = T @ np.linalg.inv(self._gt[k])
-            self._log_gt(T_fix)
-
         pos = T[:3, 3].copy()
         self._buf(ENTITY["camera"]).append((i, ts, pos, T[:3, :3].copy()))
         plane = self._plane_distance(pos)
         if plane != self._plane:
             self._plane = plane
             self._buf(self._pinhole_key).append((i, ts, plane))
-        ent, strip = self._trajectory_row(pos)
-        if ent not in self._kinds:
-            self._kinds[ent] = "strip"
+        ent, strip = self._strip_row(self._est, pos, _EST_COLOR, -3.0)
         self._buf(ent).append((i, ts, strip))
+        self._buf(ENTITY["estimate"] + "/head").append((i, ts, pos))
+        if g is not None:
+            if self._first_pair is None:
+                self._first_pair = (T.copy(), g.copy())
+            self._pairs_est.append(pos)
+            self._pairs_gt.append(g[:3, 3].copy())
+            ent, strip = self._strip_row(self._gt_blocks, g[:3, 3].copy(), _GT_COLOR, -2.0,
+                                         connect=self._gt_prev_frame)
+            self._buf(ent).append((i, ts, strip))
+            self._buf(ENTITY["gt_aligned"] + "/head").append((i, ts, g[:3, 3].copy()))
+        self._gt_prev_frame = g is not None
         if blob is not None:
             self._buf(ENTITY["image"]).append((i, ts, blob))
         if kp_row is not None:
             self._buf(ENTITY["keypoints"]).append((i, ts, kp_row[0], kp_row[1]))
+        if flow_row is not None:
+            self._buf(ENTITY["flow"]).append((i, ts, flow_row[0], flow_row[1]))
         if pts is not None:
             self._buf(ENTITY["points"]).append((i, ts, pts))
         for name, v in stat_rows:
             ent = f"{ENTITY['stats']}/{name}"
             if ent not in self._kinds:
                 self._kinds[ent] = "scalar"
+                self._style_series(name)
+            self._note_max(name, [v])
             self._buf(ent).append((i, ts, v))
         level = "INFO" if status.split(":")[0] in ("ok", "first") else "WARN"  # the first frame is not degraded
         self._buf(ENTITY["status"]).append((i, ts, f"frame {i}: {status}", level))
 
+        self._last_row = (i, ts)
         self.frames_logged += 1
-        if self.frames_logged % self.flush_every == 0:
+        if self.frames_logged == 1 or self.frames_logged % self.flush_every == 0:
+            if self._pairs_est:
+                self._log_alignment()
             self.flush()
+
+    def log_window(self, i: int, *, timestamp: float, keyframes) -> None:
+        """Log the backend window's keyframes, ``keyframes`` [(frame index, 4x4 T_world_cam)], at frame
+        ``i`` (the frame being processed) as small frustums ``world/keyframes/kNN``; an unchanged window is
+        not logged again."""
+        if self._closed:
+            raise ValueError("RecordingLogger.log_window: the logger is closed")
+        ts = float(timestamp)
+        frames = [int(f) for f, _ in keyframes]
+        poses = np.asarray([np.asarray(T, dtype=np.float64) for _, T in keyframes]).reshape(-1, 4, 4)
+        if self._window is not None and frames == self._window[0] and np.allclose(poses, self._window[1],
+                                                                                    rtol=0, atol=1e-9):
+            return
+        self._window = (frames, poses)
+        if self._time_as_timestamp is None:
+            self._time_as_timestamp = _epoch_like(ts)
+        plane = 0.5 * (self._plane or 1.0)
+        for j, T in enumerate(poses):
+            ent = f"{ENTITY['keyframes']}/k{j:02d}"
+            self._kinds.setdefault(ent, "keyframe")
+            self._buf(ent).append((int(i), ts, T[:3, 3].copy(), T[:3, :3].copy(), plane))
+        for j in range(len(poses), self._window_slots):
+            key = f"{ENTITY['keyframes']}/k{j:02d}#clear"
+            self._kinds.setdefault(key, "clear")
+            self._buf(key).append((int(i), ts))
+        self._window_slots = max(self._window_slots, len(poses))
 
     def log_series(self, name: str, frames, values, timestamps=None) -> None:
         """Log a whole series ``stats/<name>`` at once (e.g. per-frame ATE known after alignment)."""
@@ -474,6 +772,8 @@ class RecordingLogger:
                 indexes.append(rr.TimeColumn("time", timestamp=t))
             else:
                 indexes.append(rr.TimeColumn("time", duration=t))
+        self._style_series(name)
+        self._note_max(name, v)
         self.rec.send_columns(f"{ENTITY['stats']}/{name}", indexes=indexes,
                               columns=rr.Scalars.columns(scalars=v))
 
@@ -511,14 +811,31 @@ class RecordingLogger:
                 _STUCK.append(self.rec)  # kept alive: see writer_stuck()
             raise OSError(f"{self.path}: writing the recording failed ({err[0]})")
 
+    def _finish(self) -> None:
+        """The final alignment (on every frame's pair, at the last frame; also the ``alignment`` property)
+        and the blueprint with the data's y ranges."""
+        self._log_alignment()
+        a = self.alignment
+        if a is not None:
+            T = np.eye(4)
+            T[:3, :3] = a["scale"] * a["R"]
+            T[:3, 3] = a["t"]
+            self.rec.send_property("alignment", self._rr.AnyValues(
+                mode=a["mode"], scale=a["scale"], ate_rmse_m=a["ate_rmse_m"], frames=a["frames"],
+                transform=T.ravel().tolist()))
+        self.rec.send_property("image", self._rr.AnyValues(colour=bool(self._colour)))
+        self.rec.send_blueprint(self._blueprint(final=True), make_active=True, make_default=True)
+
     def close(self) -> None:
-        """Flush, write the footer and close the file (idempotent)."""
+        """Send the rest, the final alignment and blueprint; write the footer and close the file (idempotent)."""
         if self._closed:
             return
         self._closed = True
         _OPEN_LOGGERS.discard(self)
         try:
             self._emit()
+            if self._broken is None:
+                self._finish()
         finally:
             if self._pool is not None:
                 self._pool.shutdown(wait=True)

@@ -5,9 +5,10 @@ HELP = "check a run's Rerun recording as a reviewer would see it (exit 0 ok, 1 f
 
 DESCRIPTION = """\
 Check the Rerun recording of a `vo run` (RUN_DIR/recording.rrd, or a .rrd path) headlessly: one
-camera pose per frame equal to RUN_DIR/trajectory_tum.txt (when present), the estimated and
-ground-truth trajectories, an image and keypoints per frame, the pinhole, the time series and the
-blueprint, and `rerun rrd verify`. Prints one line per check and a one-line verdict.
+camera pose per frame equal to RUN_DIR/trajectory_tum.txt (when present), the estimate and the ground
+truth drawn in its frame (their RMSE x the alignment's scale equals RUN_DIR/metrics.json's ATE when
+both are sim3-aligned), an image and labelled keypoints per frame, the pinhole, the time series, the
+blueprint and the entities it names, and `rerun rrd verify`. Prints one line per check and a one-line verdict.
 
 --screenshot PNG also renders the last frame with the headless Rerun viewer (no window; without a GPU
 it needs a software Vulkan driver, Debian: mesa-vulkan-drivers) and fails when a view reports an error.
@@ -59,7 +60,9 @@ def main(args) -> int:
             raise VOError(f"--trajectory {tum}: no such file")
     if args.no_trajectory:
         tum = None
-    rep = review_recording(rrd, tum, allow_missing_footer=args.allow_interrupted, verify=not args.no_verify)
+    metrics = rrd.parent / "metrics.json"
+    rep = review_recording(rrd, tum, allow_missing_footer=args.allow_interrupted, verify=not args.no_verify,
+                           metrics_path=metrics if metrics.is_file() else None)
     if args.json:
         print(json.dumps(rep.to_dict(), indent=2))
     elif not args.quiet:
