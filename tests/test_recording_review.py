@@ -408,3 +408,157 @@ def test_vo_review_of_bad_input_is_exit_2_with_one_line(tmp_path, capsys, case):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in err
     assert str(target) in lines[0]
+
+
+# ------------------------------------------------------------------------------ real runs read back
+def _colour_drive(root: Path) -> Path:
+    """A 40-frame rendered drive at 310x94 whose frames are written as colour PNGs (channels differ)."""
+    import cv2
+
+    from vo.synthetic import render_sequence
+
+    seq = root / "drive"
+    render_sequence(seq, "drive", frames=40, seed=1, width=310, height=94)
+    for f in sorted((seq / "image_0").glob("*.png")):
+        g = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+        cv2.imwrite(str(f), np.dstack([g, (0.8 * g).astype(np.uint8), np.full_like(g, 90)]))
+    return seq
+
+
+def _run(seq: Path, out: Path, **cfg):
+    from vo.io import open_sequence
+    from vo.pipeline import VOConfig
+    from vo.runner import run_sequence
+
+    run_sequence(open_sequence(seq), VOConfig(**cfg), out, start=20, write_plot=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def real_runs(tmp_path_factory):
+    """`vo run`'s code path on frames 20..39 of the colour drive: window backend with triangulation scale
+    (Sim(3)-aligned ground truth) and the frame-to-frame loop with gt scale (SE(3))."""
+    root = tmp_path_factory.mktemp("real")
+    seq = _colour_drive(root)
+    return seq, _run(seq, root / "tri"), _run(seq, root / "gt", scale="gt")
+
+
+def _review_run(out: Path):
+    return review_recording(out / "recording.rrd", out / "trajectory_tum.txt", verify=False,
+                            metrics_path=out / "metrics.json")
+
+
+def test_the_drawn_ground_truth_reproduces_the_runs_ate(real_runs):
+    import json
+
+    _, out, _ = real_runs
+    rep = _review_run(out)
+    assert rep.ok, rep.summary()
+    ev = json.loads((out / "metrics.json").read_text())["evaluation"]
+    assert ev["alignment"]["mode"] == "sim3" and rep.aligned_gt_mode == "sim3"
+    # s x RMSE(logged estimate positions, logged aligned GT) at the last frame == metrics.json's ATE
+    assert rep.aligned_gt_ate_m == pytest.approx(ev["ate"]["rmse"], rel=1e-6)
+    assert rep.aligned_gt_scale == pytest.approx(ev["alignment"]["scale"], rel=1e-6)
+    assert "metrics.json ATE (sim3)" in rep.check("aligned ground truth").detail
+
+
+def test_metric_scale_draws_the_ground_truth_through_se3(real_runs):
+    from vo.eval.metrics import evaluate
+    from vo.trajectory import Trajectory
+
+    seq, _, out = real_runs
+    rep = _review_run(out)
+    assert rep.ok, rep.summary()
+    assert rep.aligned_gt_mode == "se3" and rep.aligned_gt_scale == pytest.approx(1.0, abs=1e-6)
+    # an independent SE(3) ATE of the written trajectory against the sequence's ground truth
+    est = read_tum(out / "trajectory_tum.txt")
+    kitti = np.loadtxt(seq / "poses.txt")[20:40].reshape(-1, 3, 4)
+    gt = np.tile(np.eye(4), (len(kitti), 1, 1))
+    gt[:, :3] = kitti
+    ate = evaluate(Trajectory(est.timestamps, gt), est, align="se3", match="index")["ate"]["rmse"]
+    assert rep.aligned_gt_ate_m == pytest.approx(ate, rel=1e-6)
+    assert "not compared" in rep.check("aligned ground truth").detail  # metrics.json's ATE is sim3
+
+
+def test_a_metrics_ate_the_recording_does_not_show_fails_the_check(real_runs, tmp_path):
+    import json
+
+    _, out, _ = real_runs
+    m = json.loads((out / "metrics.json").read_text())
+    m["evaluation"]["ate"]["rmse"] *= 1.01
+    bad = tmp_path / "metrics.json"
+    bad.write_text(json.dumps(m))
+    rep = review_recording(out / "recording.rrd", verify=False, metrics_path=bad)
+    assert rep.check("aligned ground truth").ok is False and not rep.ok
+
+
+def test_colour_input_is_recorded_in_colour(real_runs):
+    _, out, _ = real_runs
+    rep = _review_run(out)
+    assert rep.image_channels and set(rep.image_channels.values()) == {3}, rep.check("images").detail
+    assert "(colour input)" in rep.check("images").detail
+
+
+def test_gray_input_stays_gray(good_run):
+    _, _, rep = good_run
+    assert set(rep.image_channels.values()) == {1}
+
+
+def test_a_real_run_has_labelled_keypoints_flow_arrows_and_window_frustums(real_runs):
+    _, tri, gt = real_runs
+    rep = _review_run(tri)
+    for name in ("keypoint labels", "inlier flow", "window keyframes", "blueprint entities exist",
+                 "raw ground truth hidden"):
+        assert rep.check(name).ok is True, rep.summary()
+    assert "ransac_required" in rep.stats and "ransac_iterations" in rep.stats
+    assert _review_run(gt).check("window keyframes").ok is None  # the frame-to-frame loop has no window
+
+
+def test_every_entity_the_blueprint_names_is_in_the_recording(real_runs):
+    from vo.viz import blueprint_entities
+
+    _, out, _ = real_runs
+    rep = _review_run(out)
+    for path in blueprint_entities(True):
+        assert any(e == path or e.startswith(path + "/") for e in rep.entities), path
+
+
+def _blueprint_rows(rrd):
+    """[{entity: [record batch dicts]}] of every blueprint in the file, oldest first (by log time)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    out = []
+    for bp in reader.blueprints():
+        rows = {}
+        for chunk in reader.stream(store=bp):
+            rows.setdefault(chunk.entity_path.strip("/"), []).append(chunk.to_record_batch().to_pydict())
+        out.append(rows)
+    return sorted(out, key=lambda rows: max(t for d in rows["viewport"] for t in d["log_time"]))
+
+
+def test_the_final_blueprint_starts_counts_and_errors_at_zero(real_runs):
+    _, out, _ = real_runs
+    blueprints = _blueprint_rows(out / "recording.rrd")
+    assert len(blueprints) == 2  # the one sent when the file opened, the final one at close
+    ranges = [r for ent, rows in blueprints[-1].items() if ent.endswith("/ScalarAxis")
+              for d in rows for r in d.get("ScalarAxis:range", []) if r]
+    assert len(ranges) >= 5
+    assert all(r[0][0] == 0.0 and r[0][1] > 0.0 for r in ranges)
+
+
+def test_the_alignment_is_refitted_as_the_run_goes_and_ends_at_the_last_frame(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd, _ = fake_run(tmp_path, frames=15, flush_every=5)
+    frames = []
+    for chunk in RrdReader(rrd).stream():
+        rb = chunk.to_record_batch()
+        if chunk.entity_path.strip("/") == "world/trajectory/ground_truth_aligned" \
+                and "Transform3D:mat3x3" in rb.schema.names:
+            frames += rb.column("frame").to_pylist()
+    assert sorted(set(frames)) == [0, 4, 9, 14]  # the first frame, every flush, the end
+    rep = review_recording(rrd, verify=False)
+    assert rep.check("aligned ground truth").ok is True and rep.aligned_gt_mode == "sim3"
+    # the fake estimate is the GT circle of radius 5 against 6 (the small height wave is not scaled): ~1.2
+    assert rep.aligned_gt_scale == pytest.approx(1.2, rel=1e-3)

@@ -181,6 +181,20 @@ def _read_blueprint(reader, store) -> list[dict]:
     return [v for v in views.values() if v["kind"]]
 
 
+def _latest_blueprint(reader, blueprints):
+    """The blueprint store written last (by its rows' log_time): the final layout the logger sends at close
+    (``RrdReader.blueprints()`` is not in file order)."""
+    def last_time(bp):
+        t = 0
+        for chunk in reader.stream(store=bp):
+            rb = chunk.to_record_batch()
+            if "log_time" in rb.schema.names:
+                vals = [v for v in rb.column("log_time").cast("int64").to_pylist() if v is not None]
+                t = max([t] + vals)
+        return t
+    return max(blueprints, key=last_time) if len(blueprints) > 1 else blueprints[0]
+
+
 def _views_showing(views: list[dict], path: str, kinds) -> list[str]:
     return [v["name"] or v["kind"] for v in views
             if v["kind"] in kinds and _filter_includes(v["contents"], v["origin"], path)]
@@ -512,7 +526,7 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                views = _read_blueprint(reader, blueprints[-1])
+                views = _read_blueprint(reader, _latest_blueprint(reader, blueprints))
         except Exception as exc:
             checks.append(Check("blueprint", False, f"blueprint cannot be read ({exc})"))
     kinds = sorted(v["kind"] for v in views)
