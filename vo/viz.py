@@ -99,13 +99,16 @@ STAT_PANELS = (
     ("Flow (px)", ("median_flow_px",), "zero"),
 )
 OTHER_PANEL = "Other"
-# legend names of the series (the entity name otherwise)
-_SERIES_NAMES = {
-    "num_inliers": "inliers", "num_matches": "matches", "num_features": "features", "inlier_ratio": "inlier ratio",
-    "ransac_iterations": "samples drawn", "ransac_required": "adaptive N at the final inlier ratio",
-    "ate_m": "ATE per frame (sim3-aligned)", "position_err_m": "position error (unaligned)",
-    "step_rot_err_deg": "rotation", "step_tdir_err_deg": "translation direction",
-    "scale": "scale (step length / unit)", "median_flow_px": "median flow vs keyframe",
+# legend name and colour of the series (the entity name and the viewer's colour otherwise)
+_SERIES_STYLE = {
+    "num_inliers": ("inliers", (40, 220, 60)), "num_matches": ("matches", (170, 170, 170)),
+    "num_features": ("features", (120, 160, 255)), "inlier_ratio": ("inlier ratio", (40, 220, 60)),
+    "ransac_iterations": ("samples drawn", (255, 140, 0)),
+    "ransac_required": ("adaptive N at the final inlier ratio", (60, 140, 255)),
+    "ate_m": ("ATE per frame (sim3-aligned)", (235, 80, 80)),
+    "position_err_m": ("position error (unaligned)", (255, 140, 0)),
+    "step_rot_err_deg": ("rotation", (200, 90, 255)), "step_tdir_err_deg": ("translation direction", (255, 200, 60)),
+    "scale": ("scale (step length / unit)", (60, 200, 200)), "median_flow_px": ("median flow vs keyframe", (120, 160, 255)),
 }
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
 
@@ -576,7 +579,7 @@ class RecordingLogger:
                                                 resolution=np.tile(np.asarray(self.image_size, float), (n, 1)),
                                                 camera_xyz=[rr.ViewCoordinates.RDF] * n,
                                                 image_plane_distance=[r[4] for r in rows],
-                                                color=[_KF_COLOR] * n, line_width=[1.0] * n))
+                                                color=[_KF_COLOR] * n))
             elif kind == "clear":
                 cols = rr.Clear.columns(is_recursive=[False] * len(rows))
             elif kind == "image":
@@ -611,8 +614,9 @@ class RecordingLogger:
         if name in self._series_styled:
             return
         self._series_styled.add(name)
-        self.rec.log(f"{ENTITY['stats']}/{name}", self._rr.SeriesLines(names=[_SERIES_NAMES.get(name, name)]),
-                     static=True)
+        label, colour = _SERIES_STYLE.get(name, (name, None))
+        self.rec.log(f"{ENTITY['stats']}/{name}", self._rr.SeriesLines(
+            names=[label], colors=None if colour is None else [colour], widths=[1.5]), static=True)
 
     def _note_max(self, name: str, values) -> None:
         v = np.asarray(values, dtype=np.float64)
@@ -745,7 +749,7 @@ class RecordingLogger:
         self._window = (frames, poses)
         if self._time_as_timestamp is None:
             self._time_as_timestamp = _epoch_like(ts)
-        plane = 0.5 * (self._plane or 1.0)
+        plane = 0.25 * (self._plane or 1.0)
         for j, T in enumerate(poses):
             ent = f"{ENTITY['keyframes']}/k{j:02d}"
             self._kinds.setdefault(ent, "keyframe")
