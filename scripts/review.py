@@ -9,7 +9,7 @@ cannot be read. Without the TUM path, ``trajectory_tum.txt`` next to the recordi
 ``--screenshot out.png`` also renders the recording with the Rerun viewer in headless mode (no window,
 its server bound to 127.0.0.1 on a free port) at the last frame, and prints what the viewer itself
 reports as failing to visualize. Without a GPU this needs a software Vulkan driver (Debian:
-``apt-get install mesa-vulkan-drivers``, lavapipe).
+``apt-get install mesa-vulkan-drivers``, lavapipe); without any Vulkan driver it is one line and exit 2.
 """
 from __future__ import annotations
 
@@ -37,16 +37,24 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--screenshot", type=Path, metavar="PNG",
                    help="also render the recording with the headless viewer into PNG")
-    p.add_argument("--window-size", default="1600x900", help="viewer size for --screenshot (default 1600x900)")
+    p.add_argument("--window-size", default="1280x800", help="viewer size for --screenshot (default 1280x800)")
     args = p.parse_args(argv)
 
     tum = args.trajectory
     if tum is None and not args.no_trajectory:
         guess = args.recording.parent / "trajectory_tum.txt"
         tum = guess if guess.is_file() else None
+    metrics = args.recording.parent / "metrics.json"
     try:
+        if args.screenshot is not None:
+            from vo.review import ScreenshotUnavailable, screenshot_unavailable
+
+            why = screenshot_unavailable()
+            if why is not None:
+                raise ScreenshotUnavailable(why)
         rep = review_recording(args.recording, None if args.no_trajectory else tum,
-                               allow_missing_footer=args.allow_interrupted, verify=not args.no_verify)
+                               allow_missing_footer=args.allow_interrupted, verify=not args.no_verify,
+                               metrics_path=metrics if metrics.is_file() else None)
     except VOError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -58,7 +66,11 @@ def main(argv=None) -> int:
         print(rep.summary())
     shot_ok = True
     if args.screenshot is not None:
-        shot_ok, lines = screenshot_lines(args.recording, args.screenshot, args.window_size)
+        try:
+            shot_ok, lines = screenshot_lines(args.recording, args.screenshot, args.window_size)
+        except VOError as exc:  # the viewer cannot render here
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         for ln in lines:
             print(ln, file=sys.stdout if shot_ok else sys.stderr)
     return 0 if rep.ok and shot_ok else 1

@@ -562,3 +562,35 @@ def test_the_alignment_is_refitted_as_the_run_goes_and_ends_at_the_last_frame(tm
     assert rep.check("aligned ground truth").ok is True and rep.aligned_gt_mode == "sim3"
     # the fake estimate is the GT circle of radius 5 against 6 (the small height wave is not scaled): ~1.2
     assert rep.aligned_gt_scale == pytest.approx(1.2, rel=1e-3)
+
+
+def test_vo_review_screenshot_without_a_vulkan_driver_is_exit_2_with_one_line(good_run, tmp_path, capsys,
+                                                                               monkeypatch):
+    import vo.review
+
+    from tests.conftest import cli_error_line
+
+    rrd, _, _ = good_run
+    monkeypatch.setattr(vo.review, "vulkan_drivers", lambda: [])
+    line = cli_error_line(capsys, ["review", str(rrd), "--no-verify", "--screenshot", str(tmp_path / "x.png")])
+    assert "no Vulkan driver" in line and "mesa-vulkan-drivers" in line
+    assert not (tmp_path / "x.png").exists()
+    assert _review_script().main([str(rrd), "--no-verify", "--screenshot", str(tmp_path / "x.png")]) == 2
+
+
+@pytest.mark.slow
+def test_vo_review_screenshot_renders_the_last_frame_at_1280x800(real_runs, tmp_path, capsys):
+    from vo.review import screenshot_unavailable
+
+    why = screenshot_unavailable()
+    if why is not None:
+        pytest.skip(why)
+    import cv2
+
+    _, out, _ = real_runs
+    png = tmp_path / "shot.png"
+    code, stdout, _ = _vo_review([str(out), "--no-verify", "--screenshot", str(png)], capsys)
+    assert code == 0, stdout
+    assert "viewer: no view reports an error" in stdout
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[:2] == (800, 1280)

@@ -24,13 +24,21 @@ import numpy as np
 from vo.errors import VOError
 
 __all__ = ["ReviewReport", "Check", "review_recording", "run_rrd_verify", "RecordingReviewError", "screenshot",
-           "resolve_run_paths"]
+           "resolve_run_paths", "ScreenshotUnavailable", "screenshot_unavailable", "vulkan_drivers"]
 
 _GREEN_MIN_G = 150  # keypoint colour classes: inliers are logged green, outliers red
 
 
 class RecordingReviewError(VOError):
     """The recording cannot be read at all (missing file, not an .rrd, no recording inside)."""
+
+
+class ScreenshotUnavailable(VOError):
+    """The headless Rerun viewer cannot render on this machine (no Vulkan driver, no render context)."""
+
+
+_NO_RENDER_HINT = ("without a GPU the viewer needs a software Vulkan driver: Debian's mesa-vulkan-drivers "
+                   "(lavapipe), `apt-get install mesa-vulkan-drivers`")
 
 
 @dataclass
@@ -829,6 +837,24 @@ def resolve_run_paths(target) -> tuple[Path, Path | None]:
 
 
 # ------------------------------------------------------------------------------ headless screenshot
+def vulkan_drivers() -> list[str]:
+    """Vulkan driver manifests the loader would find (``VK_ICD_FILENAMES`` / ``VK_DRIVER_FILES``, else the
+    standard ``icd.d`` folders)."""
+    env = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if env:
+        return [f for f in env.split(os.pathsep) if Path(f).is_file()]
+    dirs = ["/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/usr/share/vulkan/icd.d",
+            str(Path.home() / ".local/share/vulkan/icd.d")]
+    return sorted(str(f) for d in dirs if Path(d).is_dir() for f in Path(d).glob("*.json"))
+
+
+def screenshot_unavailable() -> str | None:
+    """Why the headless viewer cannot render here (one line), or None when it may."""
+    if not vulkan_drivers():
+        return f"--screenshot: no Vulkan driver on this machine for the headless Rerun viewer; {_NO_RENDER_HINT}"
+    return None
+
+
 def _free_local_port() -> int:
     import socket
 
@@ -837,15 +863,19 @@ def _free_local_port() -> int:
         return sk.getsockname()[1]
 
 
-def screenshot(rrd: Path, png: Path, size: str = "1600x900", timeout: float = 120.0) -> tuple[bool, str, list[str]]:
+def screenshot(rrd: Path, png: Path, size: str = "1280x800", timeout: float = 120.0) -> tuple[bool, str, list[str]]:
     """Render ``rrd`` with the headless Rerun viewer at its last frame into ``png``.
 
     Returns (ok, message, view_reports): the viewer's own warnings/errors per view (what failed
-    to visualize), which a reviewer would see as error badges.
+    to visualize), which a reviewer would see as error badges. Raises :class:`ScreenshotUnavailable` when
+    the viewer cannot render here (no Vulkan driver, or it exits without a render context).
     """
     import tempfile
     import time
 
+    why = screenshot_unavailable()
+    if why is not None:
+        raise ScreenshotUnavailable(why)
     env = dict(os.environ)
     lvp = Path("/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
     if lvp.is_file() and "VK_ICD_FILENAMES" not in env and not Path("/dev/dri").exists():
@@ -866,7 +896,11 @@ def screenshot(rrd: Path, png: Path, size: str = "1600x900", timeout: float = 12
         while client is None:
             if proc.poll() is not None:
                 log.seek(0)
-                err = [ln for ln in log.read().splitlines() if "panicked" in ln or "rror" in ln]
+                text = log.read()
+                err = [ln.strip() for ln in text.splitlines() if "panicked" in ln or "rror" in ln]
+                if "render context" in text or "adapter" in text.lower():
+                    raise ScreenshotUnavailable(f"--screenshot: the headless Rerun viewer cannot render here "
+                                                f"({'; '.join(err[:1]) or 'no render context'}); {_NO_RENDER_HINT}")
                 return False, f"headless viewer exited ({proc.returncode}): {'; '.join(err[:3])}", []
             try:
                 client = ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
@@ -891,6 +925,8 @@ def screenshot(rrd: Path, png: Path, size: str = "1600x900", timeout: float = 12
         client.save_screenshot(str(png))
         reports = [f"{v.name}: {r.severity}: {r.summary}" for v in client.get_state().views for r in v.reports]
         return png.is_file(), f"screenshot of frame {last} written to {png}", reports
+    except ScreenshotUnavailable:
+        raise
     except Exception as exc:
         return False, f"headless viewer failed ({exc})", []
     finally:
@@ -904,7 +940,7 @@ def screenshot(rrd: Path, png: Path, size: str = "1600x900", timeout: float = 12
         log.close()
 
 
-def screenshot_lines(rrd, png, size: str = "1600x900") -> tuple[bool, list[str]]:
+def screenshot_lines(rrd, png, size: str = "1280x800") -> tuple[bool, list[str]]:
     """:func:`screenshot`, as (ok, lines to print): ok is False when the viewer failed or a view reports an
     error (a reviewer would see an error badge instead of the data)."""
     ok, msg, reports = screenshot(Path(rrd), Path(png), size)

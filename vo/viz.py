@@ -15,10 +15,11 @@ Entity layout (:data:`ENTITY`, read back by :mod:`vo.review`)::
     world/camera/image/flow                 Arrows2D: inlier flow, keyframe pixel -> current pixel
     world/points                            Points3D: the points triangulated at this frame
     world/keyframes/kNN                     Transform3D + Pinhole: the backend window's keyframes
-    world/trajectory/estimate/bNNNN         LineStrips3D: the estimate so far, in blocks; .../head: its label
+    world/trajectory/estimate/bNNNN         LineStrips3D: the estimate so far, in blocks; .../start: its label
     world/trajectory/ground_truth_aligned   Transform3D: ground truth -> estimate frame (Sim(3) or SE(3)
                                             fit of the frames so far, re-fitted every flush and at close)
-        .../bNNNN, .../head                 LineStrips3D of the ground truth so far (its own coordinates)
+        .../bNNNN, .../head                 LineStrips3D of the ground truth so far (its own coordinates);
+                                            its label at the current frame (apart from the estimate's)
     world/trajectory/ground_truth_raw       LineStrips3D (static): unaligned ground truth, hidden by default
     stats/<name>                            Scalars per frame (:data:`STAT_PANELS`)
     log/status                              TextLog per frame (``ok`` or why a frame degraded)
@@ -272,7 +273,7 @@ class RecordingLogger:
         self._pinhole_key = ENTITY["camera"] + "#pinhole"  # same entity, separate buffer
         self._kinds = {ENTITY["camera"]: "pose", ENTITY["image"]: "image", ENTITY["keypoints"]: "keypoints",
                        ENTITY["flow"]: "arrows", ENTITY["points"]: "points", ENTITY["status"]: "text",
-                       self._pinhole_key: "pinhole", ENTITY["estimate"] + "/head": "head",
+                       self._pinhole_key: "pinhole", ENTITY["estimate"] + "/start": "head",
                        ENTITY["gt_aligned"] + "/head": "head"}
 
         try:
@@ -296,7 +297,7 @@ class RecordingLogger:
         self.rec.log(ENTITY["keypoints"], rr.Points2D.from_fields(radii=[2.5]), static=True)
         self.rec.log(ENTITY["flow"], rr.Arrows2D.from_fields(radii=[0.75]), static=True)
         self.rec.log(ENTITY["points"], rr.Points3D.from_fields(colors=[_POINT_COLOR], radii=[-1.5]), static=True)
-        self.rec.log(ENTITY["estimate"] + "/head", rr.Points3D.from_fields(
+        self.rec.log(ENTITY["estimate"] + "/start", rr.Points3D.from_fields(
             labels=["estimate"], colors=[_EST_COLOR], radii=[-4.0], show_labels=True), static=True)
         if self._gt is None:  # nothing to align: the legend never changes
             unit = "m" if self.alignment_mode == "se3" else "relative scale, no ground truth to fix it"
@@ -698,7 +699,8 @@ class RecordingLogger:
             self._buf(self._pinhole_key).append((i, ts, plane))
         ent, strip = self._strip_row(self._est, pos, _EST_COLOR, -3.0)
         self._buf(ent).append((i, ts, strip))
-        self._buf(ENTITY["estimate"] + "/head").append((i, ts, pos))
+        if self.frames_logged == 0:
+            self._buf(ENTITY["estimate"] + "/start").append((i, ts, pos))
         if g is not None:
             if self._first_pair is None:
                 self._first_pair = (T.copy(), g.copy())

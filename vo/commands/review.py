@@ -11,7 +11,8 @@ both are sim3-aligned), an image and labelled keypoints per frame, the pinhole, 
 blueprint and the entities it names, and `rerun rrd verify`. Prints one line per check and a one-line verdict.
 
 --screenshot PNG also renders the last frame with the headless Rerun viewer (no window; without a GPU
-it needs a software Vulkan driver, Debian: mesa-vulkan-drivers) and fails when a view reports an error.
+it needs a software Vulkan driver, Debian: mesa-vulkan-drivers) and fails when a view reports an error;
+where the viewer cannot render at all (no Vulkan driver) it is one line on stderr and exit 2.
 
 Exit status: 0 every check passed, 1 a check failed, 2 the input cannot be read (one line on stderr).
 """
@@ -30,7 +31,7 @@ def add_arguments(parser):
     parser.add_argument("-q", "--quiet", action="store_true", help="print only the verdict line")
     parser.add_argument("--screenshot", metavar="PNG", default=None,
                         help="also render the last frame with the headless viewer into PNG")
-    parser.add_argument("--window-size", default="1600x900", help="viewer size for --screenshot (default 1600x900)")
+    parser.add_argument("--window-size", default="1280x800", help="viewer size for --screenshot (default 1280x800)")
 
 
 def verdict(rep, shot_ok: bool | None = None) -> str:
@@ -52,6 +53,12 @@ def main(args) -> int:
     from vo.review import resolve_run_paths, review_recording
 
     rrd, tum = resolve_run_paths(args.target)  # RecordingReviewError (a VOError): exit 2, one line
+    if args.screenshot is not None:
+        from vo.review import ScreenshotUnavailable, screenshot_unavailable
+
+        why = screenshot_unavailable()
+        if why is not None:  # before the checks: the viewer cannot render on this machine
+            raise ScreenshotUnavailable(why)
     if args.trajectory is not None:
         tum = Path(args.trajectory)
         if not tum.is_file():
