@@ -164,15 +164,19 @@ import numpy as np
 from vo.trajectory import TrajectoryWriter
 from vo.viz import RecordingLogger
 K, SIZE = np.array({K!r}), {size!r}
-logger = RecordingLogger({path!r}, K=K, image_size=SIZE, sequence_name="child", flush_every=5)
+def pose(i):
+    T = np.eye(4)
+    T[:3, 3] = [np.cos(0.1 * i), 0.01 * i, np.sin(0.1 * i)]
+    return T
+logger = RecordingLogger({path!r}, K=K, image_size=SIZE, sequence_name="child", flush_every=5,
+                         gt_poses=np.stack([pose(i) for i in range(13)]))
 writer = TrajectoryWriter({tum!r}, None)
 for i in range(13):
-    T = np.eye(4)
-    T[:3, 3] = [np.cos(0.1 * i), 0.0, np.sin(0.1 * i)]
+    T = pose(i)
     writer.append(0.1 * i, T)
     logger.log_frame(i, timestamp=0.1 * i, T_world_cam=T, image=np.zeros((SIZE[1], SIZE[0]), np.uint8),
                      keypoints=np.zeros((3, 2)), stats={{"num_inliers": 3, "inlier_ratio": 1.0,
-                                                         "ransac_iterations": 5}})
+                                                         "ransac_iterations": 5, "ate_m": 0.0}})
 if {mode!r} != "unclosed":  # wait to be killed or interrupted, inside the logger's `with` block
     with logger:
         print("READY", flush=True)
@@ -213,6 +217,8 @@ def test_a_killed_writer_leaves_a_readable_file_with_the_flushed_frames(child_wr
     assert rep.frames == 10 and rep.first_frame == 0  # frames 0..9 were flushed (every 5 frames)
     assert rep.check("footer").ok is None
     assert rep.verify_ok is True, rep.verify_output  # the data verifies without the footer check
+    assert rep.check("aligned ground truth").ok is None  # fitted up to the flushed frames, no final fit
+    assert "at frame 9" in rep.check("aligned ground truth").detail
     assert rep.ok, rep.summary()
     strict = review_recording(rrd, verify=False)
     assert strict.check("footer").ok is False and not strict.ok

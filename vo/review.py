@@ -468,9 +468,12 @@ def _aligned_gt_check(rep: ReviewReport, col: _Collected, pf, pt, want_gt, metri
               + ("" if ok else f" (the last frame is {last})")
               + f", scale {s:.6g}; s x RMSE(estimate, drawn ground truth) = {ate:.6g} m")
     ref = al.get("ate_rmse_m")
+    if ref is None and not rep.footer:  # an interrupted run: only the fits of the flushed frames
+        detail += "; no final alignment (the recording was not closed)"
+        return Check(name, None if ok else False, detail)
     if ref is None:
         ok = False
-        detail += "; no 'alignment' recording property (the recording was not closed?)"
+        detail += "; no 'alignment' recording property"
     else:
         ok = ok and agrees(float(ref)) and int(al.get("frames", -1)) == len(both)
         detail += f"; recording's alignment {float(ref):.6g} m over {al.get('frames')} frames"
