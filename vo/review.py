@@ -1,13 +1,14 @@
 """Headless review of a VO run's Rerun recording: what a person opening it would see, checked.
 
-:func:`review_recording` reads the ``.rrd`` back with Rerun's own reader (``rerun.chunk.RrdReader``,
-rerun-sdk 0.41) and checks the entities written by :class:`vo.viz.RecordingLogger`:
-one camera pose (``Transform3D`` on ``world/camera``) per frame, equal to the poses of the written
-TUM trajectory (camera-to-world; translation to 1e-6 relative to max(1, |t|), rotation entries to
-1e-6: Rerun stores float32); the estimated trajectory polyline through exactly those camera
-centres; the ground-truth trajectory when the run had one; a JPEG image and keypoints for every
-frame; the pinhole; time series under ``stats/``; a blueprint. It also runs the ``rerun rrd verify``
-command shipped with rerun-sdk (as ``python -m rerun rrd verify FILE``) and reports its result.
+:func:`review_recording` reads the ``.rrd`` back with Rerun's own reader (``rerun.chunk.RrdReader``) at
+the entity paths :data:`vo.viz.ENTITY` declares and checks: one camera pose per frame, equal to the
+written TUM trajectory (camera-to-world; translation to 1e-6 relative to max(1, |t|), rotation entries to
+1e-6: Rerun stores float32); the estimate's polyline through those camera centres; the raw ground truth
+and the aligned one, whose drawn positions at the last frame give the recorded (and metrics.json's) ATE;
+a JPEG image (3 channels for colour input) and class-labelled keypoints per frame; flow arrows and
+keyframe frustums where logged; the pinhole; the time series; the final blueprint, what its views show
+and that every entity it names exists. It also runs ``rerun rrd verify`` (``python -m rerun rrd verify``).
+:func:`screenshot` renders the last frame with the headless viewer.
 """
 from __future__ import annotations
 
@@ -375,7 +376,7 @@ def _collect(reader) -> _Collected:
             for r in np.flatnonzero(has_t & has_m):  # the latest frame wins; a later row at the same frame too
                 if col.gt_transform is None or frames[r] >= col.gt_transform[0]:
                     col.gt_transform = (int(frames[r]), m[r].reshape(3, 3).T, t[r])  # stored column-major
-        if ent.startswith("world/trajectory/") and c("LineStrips3D:strips") is not None:
+        if c("LineStrips3D:strips") is not None:
             strips_col = c("LineStrips3D:strips")
             valid, off, child = _list_parts(strips_col)  # child: list<fixed3> per strip
             s_valid, s_off, s_pts = _list_parts(child)
@@ -510,6 +511,8 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     """
     from rerun.chunk import RrdReader
 
+    from vo.viz import ENTITY as E, STAT_PANELS, blueprint_entities, classify_stat
+
     path = Path(rrd_path)
     if not path.is_file():
         raise RecordingReviewError(f"{path}: recording file does not exist")
@@ -579,7 +582,7 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     gaps = (sorted(set(range(frames[0], frames[-1] + 1)) - set(frames)) if frames else [])
     finite = np.all(np.isfinite(pt), axis=1) & np.all(np.isfinite(pR.reshape(-1, 9)), axis=1)
     ok = bool(frames) and dup.size == 0 and not gaps and bool(finite.all())
-    detail = f"{len(frames)} frames with a Transform3D on world/camera"
+    detail = f"{len(frames)} frames with a Transform3D on {E['camera']}"
     if dup.size:
         detail += f"; frames with more than one pose: {_frames_text(dup)}"
     if gaps:
@@ -629,8 +632,6 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
                                     + (f"; differ at frames {_frames_text(pf[badt])}" if badt.size else "")))
             else:
                 checks.append(Check("timestamps match trajectory", False, "camera poses lack the 'time' timeline"))
-
-    from vo.viz import ENTITY as E, STAT_PANELS, blueprint_entities, classify_stat
 
     # ---- estimated trajectory polyline through the camera centres
     if col.est_blocks:
@@ -755,7 +756,7 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
             detail += f"; expected resolution {list(size)}"
         checks.append(Check("pinhole", okp, detail))
     else:
-        checks.append(Check("pinhole", False, "no Pinhole on world/camera"))
+        checks.append(Check("pinhole", False, f"no Pinhole on {E['camera']}"))
 
     # ---- time series
     rep.stats = {k: len(v) for k, v in sorted(col.stats.items())}
