@@ -310,8 +310,9 @@ class RecordingLogger:
 
     # ------------------------------------------------------------------------------ blueprint
     def _blueprint(self, final: bool = False):
-        """The layout (3-D view and image large, time series in two tab groups, legend and status log);
-        ``final``: with y ranges from the data (0 to the maximum where the quantity starts at 0)."""
+        """The layout (3-D view and image large, time series in two tab groups, legend and status log as tabs);
+        ``final``: with y ranges from the data (0 to the maximum where the quantity starts at 0) and the 3-D
+        eye on the whole trajectory."""
         import rerun.blueprint as rrb
 
         st = ENTITY["stats"]
@@ -335,19 +336,27 @@ class RecordingLogger:
             overrides[ENTITY["gt_raw"]] = rrb.EntityBehavior(visible=False)
         title = ("3D: estimate (orange) and ground truth (blue, aligned)" if self._gt is not None
                  else "3D: estimate (orange)")
+        view3d = {}
+        if final and self._extent_lo is not None:
+            # the whole trajectory in view: from above (-y in RDF) and a little behind (-z), looking at its centre
+            centre = 0.5 * (self._extent_lo + self._extent_hi)
+            extent = max(float(np.max(self._extent_hi - self._extent_lo)), 1.0)
+            d = np.array([0.0, -1.0, -0.35]) / np.linalg.norm([0.0, -1.0, -0.35])
+            view3d["eye_controls"] = rrb.EyeControls3D(position=centre + 1.5 * extent * d, look_target=centre,
+                                                       eye_up=[0.0, -1.0, 0.0])
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
-                    rrb.Spatial3DView(name=title, origin=ENTITY["world"], overrides=overrides),
-                    rrb.TextDocumentView(name="Legend", origin=ENTITY["legend"]),
+                    rrb.Spatial3DView(name=title, origin=ENTITY["world"], overrides=overrides, **view3d),
+                    rrb.Tabs(rrb.TextDocumentView(name="Legend", origin=ENTITY["legend"]),
+                             rrb.TextLogView(name="Status", origin=ENTITY["status"]), name="Legend and status"),
                     row_shares=[6, 1],
                 ),
                 rrb.Vertical(
                     rrb.Spatial2DView(name="Camera: keypoints (inlier, outlier) and inlier flow",
                                       origin=ENTITY["image"]),
                     rrb.Tabs(*panels[:3], name="RANSAC"),
-                    rrb.Tabs(*panels[3:], other, rrb.TextLogView(name="Status", origin=ENTITY["status"]),
-                             name="Accuracy and motion"),
+                    rrb.Tabs(*panels[3:], other, name="Accuracy and motion"),
                     row_shares=[2, 2, 2],
                 ),
                 column_shares=[11, 10],
