@@ -14,7 +14,8 @@ Entity layout (:data:`ENTITY`, read back by :mod:`vo.review`)::
     world/camera/image/keypoints            Points2D, class ids 1 "inlier" / 2 "outlier" / 0 "keypoint"
     world/camera/image/flow                 Arrows2D: inlier flow, keyframe pixel -> current pixel
     world/points                            Points3D: the points triangulated at this frame
-    world/keyframes/kNN                     Transform3D + Pinhole: the backend window's keyframes
+    world/keyframes/kNN                     Transform3D + Pinhole: the backend window's keyframes, logged at
+                                            the frame being processed (ahead of the released camera pose)
     world/trajectory/estimate/bNNNN         LineStrips3D: the estimate so far, in blocks; .../start: its label
     world/trajectory/ground_truth_aligned   Transform3D: ground truth -> estimate frame (Sim(3) or SE(3)
                                             fit of the frames so far, re-fitted every flush and at close)
@@ -35,7 +36,8 @@ Trajectories avoid O(N^2) data: points are grouped in blocks of ``TRAJECTORY_BLO
 only the current block's strip is re-logged, so the viewer's latest-at query shows the whole path.
 Frames are buffered and sent every ``flush_every`` frames as one column chunk per entity; JPEG encoding
 runs on a worker thread. A blueprint is sent when the file is opened and again at close, then with
-y ranges from 0 to the data's maximum for the quantities that start at 0.
+y ranges from 0 to the data's maximum for the quantities that start at 0 and the 3-D eye on the whole
+trajectory (the viewer activates the last one).
 """
 from __future__ import annotations
 
