@@ -110,3 +110,41 @@ def test_the_two_view_estimator_is_injectable(drive_seq, tmp_path):
     run_sequence(drive_seq, VOConfig(scale="triangulation"), tmp_path / "b", rerun=False, max_frames=30)
     assert len(calls) >= 10 and s.metrics["frames"] == 30  # every frame from the first pair on asks it
     assert (tmp_path / "a" / "trajectory_tum.txt").read_text() == (tmp_path / "b" / "trajectory_tum.txt").read_text()
+
+
+def test_a_frame_between_two_keyframes_follows_both_when_the_span_stretches():
+    from vo.map import Map
+    from vo.pipeline import FrameResult
+    from vo.tracking import _Held
+
+    mp = Map()
+    a = mp.add_keyframe(0, np.eye(4))
+    T_b = np.eye(4)
+    T_b[:3, 3] = [0.0, 0.0, 1.0]
+    b = mp.add_keyframe(4, T_b)
+    T_cur = np.eye(4)
+    T_cur[:3, 3] = [0.0, 0.0, 0.25]  # a quarter of the way from a to b
+    held = _Held(FrameResult(index=1, timestamp=0.1, T_world_cam=T_cur, status="ok"), a.id, T_cur.copy())
+    held.next_id, held.T_next_cur, held.w = b.id, np.linalg.inv(T_b) @ T_cur, 0.25
+    assert np.allclose(held.pose(mp), T_cur)  # nothing moved: the pose it had
+    b.T_world_cam = b.T_world_cam.copy()
+    b.T_world_cam[:3, 3] = [0.0, 0.0, 1.2]  # a solve stretches the span by 20 %
+    assert np.allclose(held.pose(mp)[:3, 3], [0.0, 0.0, 0.3])
+
+
+def test_a_frame_between_two_keyframes_turns_with_them():
+    from scipy.spatial.transform import Rotation
+
+    from vo.map import Map
+    from vo.pipeline import FrameResult
+    from vo.tracking import _Held
+
+    mp = Map()
+    a = mp.add_keyframe(0, np.eye(4))
+    b = mp.add_keyframe(2, np.eye(4))
+    held = _Held(FrameResult(index=1, timestamp=0.1, T_world_cam=np.eye(4), status="ok"), a.id, np.eye(4))
+    held.next_id, held.T_next_cur, held.w = b.id, np.eye(4), 0.5
+    b.T_world_cam = np.eye(4)
+    b.T_world_cam[:3, :3] = Rotation.from_rotvec([0.0, 0.2, 0.0]).as_matrix()
+    R = held.pose(mp)[:3, :3]
+    assert np.allclose(Rotation.from_matrix(R).as_rotvec(), [0.0, 0.1, 0.0])
