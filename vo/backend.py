@@ -38,8 +38,8 @@ class BundleOptions:
     ``max_iterations``: Levenberg-Marquardt iterations per solve (the second solve after removing outliers
     gets half, and only when more than ``resolve_share`` of the observations were removed); ``min_track``:
     window observations a point needs to take part; ``asynchronous``: the loop solves beside the front
-    end and merges each result when the next keyframe is made, before that keyframe is added (waiting for
-    it if needed, so results do not depend on timing)."""
+    end and merges each result when a frame looks like the next keyframe, before deciding (waiting for it
+    if needed, so results do not depend on timing)."""
 
     window: int = 35
     every: int = 3
@@ -49,7 +49,7 @@ class BundleOptions:
     max_iterations: int = 5
     function_tolerance: float = 1e-6
     num_threads: int = 1
-    asynchronous: bool = False  # solve on a worker thread, merged at the next keyframe (vo.tracking)
+    asynchronous: bool = False  # solve on a worker thread, merged before the next keyframe (vo.tracking)
     min_track: int = 2  # window observations a point needs to take part
     resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
 
@@ -341,8 +341,9 @@ class LocalBundleAdjuster:
 class BundleScheduler:
     """When the window loop's solves run: :meth:`start` merges the solve in flight, then solves the window
     now, or with ``BundleOptions.asynchronous`` on a worker thread; the loop merges that result
-    (:meth:`merge`, waiting for it if needed, so results do not depend on timing) before it adds the next
-    keyframe, so no keyframe or point is made on poses the solve is about to change."""
+    (:meth:`merge`, waiting for it if needed, so results do not depend on timing) as soon as a frame
+    looks like the next keyframe, and decides again on the merged map, so no keyframe or point is made
+    on poses the solve is about to change."""
 
     def __init__(self, adjuster: LocalBundleAdjuster):
         self.adjuster = adjuster

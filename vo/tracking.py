@@ -422,18 +422,43 @@ class WindowedVO:
         if why in ("no motion", "pure rotation"):
             res.status = "low_parallax" if why == "no motion" else "pure_rotation"
             res.message = f"{why}: posed on {n_map} map points"
-        kp = self.opt.keyframes
-        gap = res.index - kf.frame
-        want = (res.median_flow >= kp.flow_px or n_map < kp.min_tracked_ratio * self._kf_tracked
-                or gap >= kp.max_gap)
-        if (why is None and res.median_flow >= kp.min_flow_px and want) or \
-                (why == "pure rotation" and (want or self._rotation_keyframe(est, m))):
+        make = self._wants_keyframe(res, est, m, why, n_map)
+        if make and self.scheduler.in_flight:  # decide again on the solve's map (a stale one loses inliers)
+            pose = self._merge_solve(res, m, est)
+            if pose is not None:
+                res.T_world_cam, n_map, map_inl = pose
+                make = self._wants_keyframe(res, est, m, why, n_map)
+        if make:
             self._new_keyframe(res, m, est, map_inl)
         else:
             self.frontend.skip()
         if self.height.pending:
             self._correct_height(res)
         return res
+
+    def _wants_keyframe(self, res: FrameResult, est: PoseEstimate, m: Matches, why: str | None, n_map: int) -> bool:
+        """:class:`KeyframePolicy` for a frame posed on ``n_map`` map points (``why``: the two-view verdict)."""
+        kp = self.opt.keyframes
+        want = (res.median_flow >= kp.flow_px or n_map < kp.min_tracked_ratio * self._kf_tracked
+                or res.index - self.map.last.frame >= kp.max_gap)
+        return (why is None and res.median_flow >= kp.min_flow_px and want) or \
+            (why == "pure rotation" and (want or self._rotation_keyframe(est, m)))
+
+    def _merge_solve(self, res: FrameResult, m: Matches, est: PoseEstimate | None):
+        """Merge the solve in flight; the frames held since it started, and this one, are posed again on
+        the adjusted map. Returns this frame's :meth:`_map_pose` (or None: it keeps its place relative to
+        the keyframe)."""
+        kf = self.map.last
+        T_kf_cur = _inv(kf.T_world_cam) @ res.T_world_cam
+        self.scheduler.merge(self.map)
+        res.T_world_cam = kf.T_world_cam @ T_kf_cur
+        for h in self._records:
+            if h.stale is not None and h.kf_id == kf.id:
+                pose = self._map_pose(h.stale, None, kf.T_world_cam @ h.T_kf_cur)
+                if pose is not None:
+                    h.T_kf_cur = _inv(kf.T_world_cam) @ pose[0]
+            h.stale = None
+        return self._map_pose(m, est, res.T_world_cam)
 
     def _rotation_keyframe(self, est: PoseEstimate, m: Matches) -> bool:
         """A purely rotating camera starts a keyframe beyond ``rotation_keyframe_deg`` from its keyframe or
@@ -498,20 +523,10 @@ class WindowedVO:
 
     def _new_keyframe(self, res: FrameResult, m: Matches, est: PoseEstimate, map_inl: np.ndarray | None) -> None:
         kf = self.map.last
-        if self.scheduler.in_flight:  # the solve's poses and points first; frames since posed again on them
-            T_kf_cur = _inv(kf.T_world_cam) @ res.T_world_cam
-            self.scheduler.merge(self.map)
-            res.T_world_cam = kf.T_world_cam @ T_kf_cur
-            if map_inl is not None:
-                pose = self._map_pose(m, est, res.T_world_cam)
-                if pose is not None:
-                    res.T_world_cam, _, map_inl = pose
-            for h in self._records:
-                if h.stale is not None and h.kf_id == kf.id:
-                    pose = self._map_pose(h.stale, None, kf.T_world_cam @ h.T_kf_cur)
-                    if pose is not None:
-                        h.T_kf_cur = _inv(kf.T_world_cam) @ pose[0]
-                h.stale = None
+        if self.scheduler.in_flight:  # the solve's poses and points first (no keyframe is made on a stale map)
+            pose = self._merge_solve(res, m, est)
+            if pose is not None and map_inl is not None:
+                res.T_world_cam, _, map_inl = pose
         j = kf.index_of(m.ref_ids)
         had_point = (j >= 0) & (kf.pid[np.maximum(j, 0)] >= 0)
         keep = est.inliers.copy()
