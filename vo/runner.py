@@ -2,15 +2,14 @@
 
 :func:`run_sequence` slices the sequence, builds the loop (:func:`vo.pipeline.make_vo`: the window backend
 or the frame-to-frame loop), feeds it the frames (the next image loads on a thread while one is processed)
-and writes every frame once its pose is final: trajectory files (TUM, KITTI), per-frame metrics, the Rerun
-recording; at the end metrics.json (with the evaluation against ground truth) and trajectory.png. Ctrl-C,
-a full disk and the end of input keep every frame done. The command layer (:mod:`vo.commands.run`) only
-parses arguments.
+and hands every frame, once its pose is final, to the sinks (:mod:`vo.sinks`): trajectory files (TUM,
+KITTI), per-frame metrics, the Rerun recording; at the end metrics.json (with the evaluation against
+ground truth) and trajectory.png. Ctrl-C, a full disk and the end of input keep every frame done. The
+command layer (:mod:`vo.commands.run`) only parses arguments.
 """
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -152,29 +151,6 @@ class _Progress:
             self.stream.flush()
 
 
-def _rot_err_deg(A: np.ndarray, B: np.ndarray) -> float:
-    c = (np.trace(A[:3, :3].T @ B[:3, :3]) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
-
-
-def _step_errors(T_prev, T_cur, G_prev, G_cur) -> tuple[float, float]:
-    """Rotation error (deg) and translation-direction error (deg) of one frame step against ground truth."""
-    def inv(T):
-        Ti = np.eye(4)
-        Ti[:3, :3] = T[:3, :3].T
-        Ti[:3, 3] = -T[:3, :3].T @ T[:3, 3]
-        return Ti
-
-    e = inv(T_prev) @ T_cur
-    g = inv(G_prev) @ G_cur
-    rot = _rot_err_deg(e, g)
-    a, b = e[:3, 3], g[:3, 3]
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
-    if na < 1e-12 or nb < 1e-12:
-        return rot, float("nan")
-    return rot, float(np.degrees(np.arccos(np.clip(a @ b / (na * nb), -1.0, 1.0))))
-
-
 @dataclass
 class RunSummary:
     """What a run did and wrote; ``metrics`` is the content of metrics.json."""
@@ -289,7 +265,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
 
     from vo.errors import InputEnded, VOError
     from vo.pipeline import make_vo
-    from vo.trajectory import TrajectoryWriter
+    from vo.sinks import FinalFrame, MetricsSink, RecordingSink, TrajectorySink
 
     seq = slice_sequence(seq, start, max_frames, stride)
     n = len(seq)
@@ -311,30 +287,25 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     if has_gt and np.all(np.isfinite(gt[0])):
         T0 = gt[0]
     vo = make_vo(seq.K, seq.image_size, seq.dist, cfg, T_world_first=T0, frontend=frontend, estimator=estimator)
-    writer = TrajectoryWriter(paths["trajectory_tum"], paths["trajectory_kitti"])
+    traj = TrajectorySink(paths["trajectory_tum"], paths["trajectory_kitti"])
     rec = None
     if rerun:
         from vo.viz import RecordingLogger
 
         paths["recording"] = out / "recording.rrd"
+        metric = cfg.scale in ("gt", "depth")
         try:
-            rec = RecordingLogger(paths["recording"], K=seq.K, image_size=seq.image_size,
-                                  sequence_name=seq.name, gt_poses=gt if has_gt else None,
-                                  alignment="se3" if cfg.scale in ("gt", "depth") else "sim3")
+            rec = RecordingSink(RecordingLogger(paths["recording"], K=seq.K, image_size=seq.image_size,
+                                                sequence_name=seq.name, gt_poses=gt if has_gt else None,
+                                                alignment="se3" if metric else "sim3"), cfg, metric=metric)
         except OSError as exc:
-            writer.close()
+            traj.close()
             raise VOError(str(exc)) from None
-    per = {k: [] for k in ("status", "num_matches", "num_features", "num_inliers", "inlier_ratio",
-                           "ransac_iterations", "scale", "scale_measured", "median_flow_px", "time_ms",
-                           "keyframe")}
-    failures = []
-    poses = []
     timestamps = np.asarray(seq.timestamps, dtype=np.float64)
     load = _loader(seq, cfg.scale == "depth")
     interrupted = False
     write_error = None  # OSError that stopped the run (outputs not writable any more)
     input_end = None  # InputEnded that stopped the run (a truncated video)
-    n_failed = 0
     import cv2
 
     cv_threads_before = cv2.getNumThreads()
@@ -342,53 +313,22 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         cv2.setNumThreads(int(cfg.cv_threads))
     warmup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
     bar = _Progress(n, progress)
+    stats = MetricsSink(bar)
+    sinks = [traj, stats] + ([rec] if rec is not None else [])
     t_start = time.perf_counter()
     startup_s = t_start - t0_wall
     held = {}  # frame index -> (image, i, flow origins) of provisional frames (see VisualOdometry.take_released)
     tap = _MatchTap(vo) if rec is not None else None
 
     def emit(r, img, i, flow_from=None):
-        """Write one final frame: trajectory files, per-frame metrics and the recording."""
-        nonlocal n_failed
-        T = r.T_world_cam
+        """One final frame into every sink."""
         if rec is not None:
             _check_free_space(out)  # the recording's writer would block on a full disk, not fail
-        writer.append(timestamps[i], T)
-        poses.append(T)
-        per["status"].append(r.status)
-        per["num_matches"].append(r.num_matches)
-        per["num_features"].append(r.num_features)
-        per["num_inliers"].append(r.num_inliers)
-        per["inlier_ratio"].append(round(float(r.inlier_ratio), 5))
-        per["ransac_iterations"].append(r.iterations)
-        per["scale"].append(None if not math.isfinite(r.scale) else round(float(r.scale), 6))
-        per["scale_measured"].append(bool(r.scale_measured))
-        per["median_flow_px"].append(round(float(r.median_flow), 3))
-        per["time_ms"].append(round(1e3 * r.time_s, 3))
-        per["keyframe"].append(bool(r.keyframe))
-        if r.status == "failed":
-            n_failed += 1
-            failures.append({"frame": start + stride * i, "message": r.message})
-            bar.note(f"frame {start + stride * i}: failed: {r.message}")
-        elif r.status in ("low_parallax", "pure_rotation"):
-            failures.append({"frame": start + stride * i, "message": r.message, "degraded": r.status})
-        if rec is not None:
-            stats = {"num_matches": r.num_matches, "num_inliers": r.num_inliers,
-                     "inlier_ratio": r.inlier_ratio, "ransac_iterations": r.iterations,
-                     "ransac_required": _required_samples(r, cfg),
-                     "scale": r.scale, "median_flow_px": r.median_flow}
-            if has_gt and i > 0 and np.all(np.isfinite(gt[i])) and np.all(np.isfinite(gt[i - 1])):
-                rot, tdir = _step_errors(poses[-2], T, gt[i - 1], gt[i])
-                stats["step_rot_err_deg"] = rot
-                stats["step_tdir_err_deg"] = tdir
-                if cfg.scale in ("gt", "depth"):
-                    stats["position_err_m"] = float(np.linalg.norm(T[:3, 3] - gt[i][:3, 3]))
-            src = seq.image_paths[i]
-            rec.log_frame(start + stride * i, timestamp=timestamps[i], image=img, T_world_cam=T,
-                          keypoints=r.keypoints, inlier_mask=r.inlier_mask, points_world=r.points_world,
-                          stats=stats, status=r.status if not r.message or r.status == "ok"
-                          else f"{r.status}: {r.message}", gt_pose=gt[i] if has_gt else None,
-                          flow_from=flow_from, image_file=src if isinstance(src, Path) else None)
+        src = seq.image_paths[i]
+        f = FinalFrame(r, img, start + stride * i, timestamps[i], gt[i] if has_gt else None, flow_from,
+                       src if isinstance(src, Path) else None)
+        for sink in sinks:
+            sink.frame(f)
 
     pool = ThreadPoolExecutor(max_workers=1)
     try:
@@ -403,7 +343,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             r = vo.process(start + stride * i, timestamps[i], img, gt_pose=g, depth=depth, error=err)
             ref = tap.origins(r) if tap is not None else None
             if rec is not None and hasattr(vo, "window_keyframes"):
-                rec.log_window(start + stride * i, timestamp=timestamps[i], keyframes=vo.window_keyframes())
+                rec.window(start + stride * i, timestamps[i], vo.window_keyframes())
             held_now = r.provisional
             if held_now:
                 held[r.index] = (img, i, ref)
@@ -411,7 +351,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 emit(rr, *held.pop(rr.index))
             if not held_now:
                 emit(r, img, i, ref)
-            bar.update(i + 1, n_failed)
+            bar.update(i + 1, stats.failed)
     except KeyboardInterrupt:
         interrupted = True
     except InputEnded as exc:
@@ -432,11 +372,12 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
         cv2.setNumThreads(cv_threads_before)
         bar.close()
         try:
-            writer.close()
+            traj.close()
         except OSError as exc:
             write_error = write_error or exc
+    poses = traj.poses
     done = len(poses)
-    metrics = _metrics(seq, cfg, start, max_frames, per, failures, done, elapsed, interrupted)
+    metrics = _metrics(seq, cfg, start, max_frames, stats.per, stats.failures, done, elapsed, interrupted)
     metrics["startup_s"] = startup_s
     metrics["warmup_s"] = warmup_s
     if hasattr(vo, "backend_stats"):
@@ -457,7 +398,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             try:
                 if ev is not None and write_error is None:
                     ok = np.flatnonzero(np.isfinite(gt[:done].reshape(done, -1)).all(axis=1))
-                    rec.log_series("ate_m", start + stride * ok, ev.metrics["ate_errors"], timestamps[:done][ok])
+                    rec.series("ate_m", start + stride * ok, ev.metrics["ate_errors"], timestamps[:done][ok])
             finally:
                 rec.close()
         except OSError as exc:
@@ -565,16 +506,6 @@ class _MatchTap:
         if m is None or r.keypoints is None or r.keypoints is not getattr(m, "cur", None):
             return None
         return np.asarray(m.ref).copy()
-
-
-def _required_samples(r, cfg) -> float:
-    """The adaptive count N = log(1-p)/log(1-w^s) at the frame's final inlier ratio (NaN without an estimate)."""
-    from ransac import required_iterations
-
-    w = float(r.inlier_ratio)
-    if r.iterations <= 0 or not 0 < w <= 1:
-        return float("nan")
-    return float(required_iterations(w, 8 if cfg.solver == "8pt" else 5, cfg.confidence, cfg.max_iterations))
 
 
 def _input_info(seq, done: int) -> dict:
