@@ -115,7 +115,7 @@ def test_the_two_view_estimator_is_injectable(drive_seq, tmp_path):
 def test_a_frame_between_two_keyframes_follows_both_when_the_span_stretches():
     from vo.map import Map
     from vo.pipeline import FrameResult
-    from vo.tracking import _Held
+    from vo.fixed_lag import Held
 
     mp = Map()
     a = mp.add_keyframe(0, np.eye(4))
@@ -124,7 +124,7 @@ def test_a_frame_between_two_keyframes_follows_both_when_the_span_stretches():
     b = mp.add_keyframe(4, T_b)
     T_cur = np.eye(4)
     T_cur[:3, 3] = [0.0, 0.0, 0.25]  # a quarter of the way from a to b
-    held = _Held(FrameResult(index=1, timestamp=0.1, T_world_cam=T_cur, status="ok"), a.id, T_cur.copy())
+    held = Held(FrameResult(index=1, timestamp=0.1, T_world_cam=T_cur, status="ok"), a.id, T_cur.copy())
     held.next_id, held.T_next_cur, held.w = b.id, np.linalg.inv(T_b) @ T_cur, 0.25
     assert np.allclose(held.pose(mp), T_cur)  # nothing moved: the pose it had
     b.T_world_cam = b.T_world_cam.copy()
@@ -137,12 +137,12 @@ def test_a_frame_between_two_keyframes_turns_with_them():
 
     from vo.map import Map
     from vo.pipeline import FrameResult
-    from vo.tracking import _Held
+    from vo.fixed_lag import Held
 
     mp = Map()
     a = mp.add_keyframe(0, np.eye(4))
     b = mp.add_keyframe(2, np.eye(4))
-    held = _Held(FrameResult(index=1, timestamp=0.1, T_world_cam=np.eye(4), status="ok"), a.id, np.eye(4))
+    held = Held(FrameResult(index=1, timestamp=0.1, T_world_cam=np.eye(4), status="ok"), a.id, np.eye(4))
     held.next_id, held.T_next_cur, held.w = b.id, np.eye(4), 0.5
     b.T_world_cam = np.eye(4)
     b.T_world_cam[:3, :3] = Rotation.from_rotvec([0.0, 0.2, 0.0]).as_matrix()

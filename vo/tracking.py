@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from vo.backend import BundleOptions, BundleScheduler, LocalBundleAdjuster, gauge_size
 from vo.frontend import Frontend, Matches, make_frontend
+from vo.fixed_lag import HeldFrames
 from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
@@ -142,7 +142,7 @@ class WindowedVO:
         self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
         self._last_baseline = 1.0
         self._kf_depth = None
-        self._records: deque[_Held] = deque()  # frames not yet final, in order
+        self._held = HeldFrames()  # frames not yet final, in order (vo.fixed_lag)
         self.scheduler = BundleScheduler(self.backend)
 
     def backend_stats(self) -> dict:
@@ -195,42 +195,17 @@ class WindowedVO:
             # frames of a segment without its first pair, or waiting for its height correction, wait too
             start = self._segment_start()
             limit = min(limit, start.id)
-        waiting = [r for r in self._records if r.matches is not None]
-        if waiting and not final:
-            if len(self._records) - self._records.index(waiting[0]) > self.opt.max_pending_frames:
-                waiting[0].matches = None  # waited too long: keeps its pose
-            else:
-                limit = min(limit, waiting[0].kf_id)
-        out = []
-        while self._records and self._records[0].last_id < limit:
-            held = self._records.popleft()
-            held.res.T_world_cam = _orthonormalise(held.pose(self.map))
-            held.res.provisional = False
-            out.append(held.res)
+        if not final:
+            limit = min(limit, self._held.wait_limit(self.opt.max_pending_frames))
+        out = self._held.release(self.map, limit)
         if not final and win:  # what neither the window nor a held frame needs
-            self.map.drop_before(min([win[0].id] + ([self._records[0].kf_id] if self._records else [])))
+            old = self._held.oldest_kf_id
+            self.map.drop_before(min([win[0].id] + ([old] if old is not None else [])))
         return out
 
     def _record(self, res: FrameResult, m: Matches | None = None, m_stale: Matches | None = None) -> None:
-        kf = self.map.last
-        res.provisional = True
-        self._records.append(_Held(res, kf.id, _inv(kf.T_world_cam) @ res.T_world_cam,
-                                   None if m is None else _copy_matches(m)))
-        if self.scheduler.in_flight and not res.keyframe and res.status != "failed" and m_stale is not None:
-            self._records[-1].stale = _copy_matches(m_stale)
-
-    def _link_next(self, kf, new) -> None:
-        """Frames held on keyframe ``kf`` also get their pose relative to the next keyframe ``new`` and their
-        place between the two, so a bundle adjustment that stretches the span moves them along."""
-        a, b = kf.T_world_cam[:3, 3], new.T_world_cam[:3, 3]
-        ab = b - a
-        span = max(new.frame - kf.frame, 1)
-        for h in self._records:
-            if h.kf_id != kf.id or h.next_id is not None:
-                continue
-            T = kf.T_world_cam @ h.T_kf_cur
-            w = float(ab @ (T[:3, 3] - a) / (ab @ ab)) if ab @ ab > 1e-12 else (h.res.index - kf.frame) / span
-            h.next_id, h.T_next_cur, h.w = new.id, _inv(new.T_world_cam) @ T, float(np.clip(w, 0.0, 1.0))
+        stale = self.scheduler.in_flight and not res.keyframe and res.status != "failed"
+        self._held.add(res, self.map.last, m, m_stale if stale else None)
 
     # -- the step ------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -379,15 +354,13 @@ class WindowedVO:
         self._kf_tracked = npts
         res.points_world = self._points_of(new)
         # frames that waited for this pair: posed on its map, still relative to the first keyframe
-        for h in self._records:
-            if h.kf_id == kf.id and h.matches is not None:
-                T = self._map_pose(h.matches, None, h.res.T_world_cam, kf)
-                if T is not None:
-                    h.T_kf_cur = _inv(kf.T_world_cam) @ T[0]
-                    h.res.message += "; posed on the first pair's map" if kf.segment == 0 else \
-                        "; posed on the next pair's map"
-                h.matches = None
-        self._link_next(kf, new)
+        def pose(h):
+            T = self._map_pose(h.matches, None, h.res.T_world_cam, kf)
+            return None if T is None else T[0]
+
+        for h in self._held.repose(kf, "matches", pose):
+            h.res.message += "; posed on the first pair's map" if kf.segment == 0 else "; posed on the next pair's map"
+        self._held.link_next(kf, new)
         return res
 
     # -- tracking on the map -------------------------------------------------------------------------
@@ -452,12 +425,12 @@ class WindowedVO:
         T_kf_cur = _inv(kf.T_world_cam) @ res.T_world_cam
         self.scheduler.merge(self.map)
         res.T_world_cam = kf.T_world_cam @ T_kf_cur
-        for h in self._records:
-            if h.stale is not None and h.kf_id == kf.id:
-                pose = self._map_pose(h.stale, None, kf.T_world_cam @ h.T_kf_cur)
-                if pose is not None:
-                    h.T_kf_cur = _inv(kf.T_world_cam) @ pose[0]
-            h.stale = None
+
+        def pose(h):
+            T = self._map_pose(h.stale, None, kf.T_world_cam @ h.T_kf_cur)
+            return None if T is None else T[0]
+
+        self._held.repose(kf, "stale", pose)
         return self._map_pose(m, est, res.T_world_cam)
 
     def _rotation_keyframe(self, est: PoseEstimate, m: Matches) -> bool:
@@ -538,9 +511,8 @@ class WindowedVO:
         new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[idx], ref_uv=m.ref[idx],
                                     cur_ids=m.cur_ids[idx], cur_uv=m.cur[idx])
         res.keyframe = True
-        for h in self._records:  # their matches are to an older keyframe: they keep their poses
-            h.matches = None
-        self._link_next(kf, new)
+        self._held.forget_matches()  # their matches are to an older keyframe: they keep their poses
+        self._held.link_next(kf, new)
         self._kf_count += 1
         self._triangulate_new()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
@@ -565,7 +537,7 @@ class WindowedVO:
             res.T_world_cam = start.T_world_cam @ T_start_cur
             res.message = (res.message + "; " if res.message else "") + \
                 f"segment rescaled x{lam:.4f} to the camera height before the break"
-        elif sum(h.kf_id >= start.id for h in self._records) > self.opt.max_pending_frames:
+        elif self._held.count_from(start.id) > self.opt.max_pending_frames:
             self.height.give_up()
             log.info("frame %d: no camera height after the break; the scene-depth prior stays", res.index)
 
@@ -579,13 +551,7 @@ class WindowedVO:
         C = start.T_world_cam[:3, 3].copy()
         seg = [kf for kf in self.map.keyframes if kf.segment == start.segment]
         self.map.apply_sim3(lam, np.eye(3), C - lam * C, keyframes=seg)
-        for h in self._records:
-            if h.kf_id >= start.id:
-                h.T_kf_cur = h.T_kf_cur.copy()
-                h.T_kf_cur[:3, 3] *= lam
-                if h.T_next_cur is not None:
-                    h.T_next_cur = h.T_next_cur.copy()
-                    h.T_next_cur[:3, 3] *= lam
+        self._held.rescale(lam, start.id)
         if self._T_prev is not None:
             self._T_prev = self._T_prev.copy()
             self._T_prev[:3, 3] = C + lam * (self._T_prev[:3, 3] - C)
@@ -619,53 +585,3 @@ class WindowedVO:
             return None
         X, _ = self.map.point_positions(have[:: max(1, have.size // cap)])
         return X
-
-
-@dataclass
-class _Held:
-    """A frame whose pose is not final yet: relative to its keyframe (``T_kf_cur``) and, once the next
-    keyframe exists, to that one too (``T_next_cur``), at fraction ``w`` of the way between them."""
-
-    res: FrameResult
-    kf_id: int
-    T_kf_cur: np.ndarray
-    matches: Matches | None = None  # kept to pose the frame again on a map still to come
-    stale: Matches | None = None  # posed while a solve was in flight: posed again when it is merged
-    next_id: int | None = None
-    T_next_cur: np.ndarray | None = None
-    w: float = 0.0
-
-    @property
-    def last_id(self) -> int:
-        """The newest keyframe the pose depends on."""
-        return self.kf_id if self.next_id is None else self.next_id
-
-    def pose(self, m: Map) -> np.ndarray:
-        """``T_world_cam`` from the keyframes' current poses: the two relative poses blended by ``w``
-        (positions linearly, rotations along the geodesic)."""
-        kf = m.keyframe(self.kf_id)
-        if kf is None:
-            return self.res.T_world_cam
-        T = kf.T_world_cam @ self.T_kf_cur
-        nxt = m.keyframe(self.next_id) if self.next_id is not None else None
-        if nxt is None or self.w <= 0.0:
-            return T
-        T2 = nxt.T_world_cam @ self.T_next_cur
-        out = np.eye(4)
-        out[:3, 3] = (1.0 - self.w) * T[:3, 3] + self.w * T2[:3, 3]
-        out[:3, :3] = T[:3, :3] @ _rot_exp(self.w * _rot_log(T[:3, :3].T @ T2[:3, :3]))
-        return out
-
-
-def _rot_log(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_matrix(R).as_rotvec()
-
-
-def _rot_exp(w: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_rotvec(w).as_matrix()
-
-
-def _copy_matches(m: Matches) -> Matches:
-    return Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(), m.ref_ids.copy(), m.cur_ids.copy(), m.num_features)
