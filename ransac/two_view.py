@@ -93,6 +93,10 @@ NONLINEAR_LO = True
 #: estimate_relative_pose: LO-RANSAC only for a best model with at most this inlier ratio (above it the loop
 #: stops after a few dozen samples and the final refinement does LO's work once; measured faster, as accurate)
 LO_MAX_INLIER_RATIO = 0.4
+#: find_fundamental: LO refits and the final refinement of F are polished by Levenberg-Marquardt on the Sampson
+#: error of their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error
+#: and left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
+F_NONLINEAR = True
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -564,7 +568,7 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     from ransac.models.fundamental import FundamentalModel
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
-    res = _run_engine(data, FundamentalModel(solver), threshold, rng, opts)
+    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR), threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if F is not None:

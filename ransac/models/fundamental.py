@@ -26,11 +26,19 @@ class FundamentalModel(PointPairRows):
     #: coordinates per point of a data row (the significance test's background, ransac.significance)
     point_dim = 2
 
-    def __init__(self, solver: str = "7pt"):
+    def __init__(self, solver: str = "7pt", nonlinear: bool = False, nonlinear_iterations: int = 10,
+                 lo_factors: tuple | None = None, lo_final_iterations: int | None = None):
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(map(repr, _SOLVERS))}; got {solver!r}")
         self.solver = solver
         self.sample_size = 7 if solver == "7pt" else 8
+        # fit(): the linear eight-point F, then (nonlinear=True) LM on the Sampson error of the given rows
+        self.nonlinear = bool(nonlinear)
+        self.nonlinear_iterations = int(nonlinear_iterations)
+        if lo_factors is not None:
+            self.lo_factors = tuple(lo_factors)
+        if lo_final_iterations is not None:
+            self.lo_final_iterations = int(lo_final_iterations)
 
     def minimal_fit(self, data: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x1, x2 = self._xy(data)
@@ -49,7 +57,12 @@ class FundamentalModel(PointPairRows):
         data = np.asarray(data, dtype=np.float64)
         if len(data) < 8:
             return None
-        return eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
+        F = eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
+        if F is None or not self.nonlinear:
+            return F
+        from ransac.solvers.fundamental_lm import refine_fundamental
+
+        return refine_fundamental(F, data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations)[0]
 
     def residuals(self, models: np.ndarray, data: np.ndarray) -> np.ndarray:
         x1, x2 = self._xy(data)
@@ -60,3 +73,13 @@ class FundamentalModel(PointPairRows):
         x1, x2 = self._xy(data)
         models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
         return sampson_score_kernel(models, x1, x2, float(threshold), scoring == "msac")
+
+    #: MAGSAC++ (scoring="magsac", ransac.magsac): the Sampson distance is a residual in R^4
+    magsac_dof = 4
+
+    def magsac_score(self, models: np.ndarray, data: np.ndarray, threshold: float):
+        from ransac.magsac import SIGMA_QUANTILE, sampson_magsac_kernel
+
+        x1, x2 = self._xy(data)
+        models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
+        return sampson_magsac_kernel(models, x1, x2, float(threshold), 4, SIGMA_QUANTILE[4])
