@@ -26,6 +26,8 @@ IRLS_MAX_ITERATIONS = 10
 IRLS_SUPPORT = 3.0
 #: iterated least squares on the inliers: at most this many refits
 LS_MAX_ITERATIONS = 10
+#: sigma-consensus++ (scoring "magsac", refinement "ls"): weighted refits at most
+MAGSAC_ITERATIONS = 5
 #: LO-RANSAC: thresholds shrink geometrically from LO_START * t to t over LO_STEPS refits,
 #: then at most LO_FINAL_ITERATIONS refits at t
 LO_START = 3.0
@@ -99,7 +101,7 @@ def _safe_fit(model, data, weights=None):
 def _evaluate(model, params, data, threshold, scoring):
     """(cost, inlier count, residuals (N,)) of one model: one residual pass unless the model has a score hook."""
     r = _residuals(model, params, data)
-    if getattr(model, "score", None) is not None:
+    if getattr(model, "score", None) is not None or scoring == "magsac":
         c, n = score_models(model, params[None], data, threshold, scoring, counts=True)
     else:
         c, n = cost_from_residuals(r[None], threshold, scoring, counts=True, overwrite=False)
@@ -117,7 +119,9 @@ def refine(model, data: np.ndarray, params: np.ndarray, threshold: float, method
     ``info["residuals"]`` of the result holds the residuals of the returned parameters.
 
     ``method``: "ls" -- iterated least squares (``model.fit``) on the inliers r <= t until the
-    inlier set stops changing (at most :data:`LS_MAX_ITERATIONS` refits); "huber" / "cauchy" /
+    inlier set stops changing (at most :data:`LS_MAX_ITERATIONS` refits); with ``scoring="magsac"``
+    instead sigma-consensus++: weighted ``model.fit`` on the rows r < t with MAGSAC++ weights
+    (:func:`ransac.magsac.magsac_weights`), recomputed each time (at most :data:`MAGSAC_ITERATIONS`); "huber" / "cauchy" /
     "tukey" -- IRLS: weighted ``model.fit`` on the rows with r <= IRLS_SUPPORT * t, weights
     w(r / t), residuals and weights recomputed each iteration (at most
     :data:`IRLS_MAX_ITERATIONS`). The best-cost iterate is returned.
@@ -125,7 +129,7 @@ def refine(model, data: np.ndarray, params: np.ndarray, threshold: float, method
     if method not in REFINEMENTS:
         raise ValueError(f"refinement must be one of {', '.join(map(repr, REFINEMENTS))} or None; got {method!r}")
     params = np.asarray(params, dtype=np.float64)
-    if (method == "ls" and fit_mask is not None and residuals is not None and cost is not None
+    if (method == "ls" and scoring != "magsac" and fit_mask is not None and residuals is not None and cost is not None
             and np.array_equal(residuals <= threshold, fit_mask)):
         return Refined(params, float(cost), int(np.count_nonzero(fit_mask)), False, 0,
                        {"method": method, "fits": 0, "residuals": residuals})
@@ -135,7 +139,25 @@ def refine(model, data: np.ndarray, params: np.ndarray, threshold: float, method
     best = Refined(params, c0, n0, False)
     best_r = r
     fits = 0
-    if method == "ls":
+    if method == "ls" and scoring == "magsac":
+        # sigma-consensus++: IRLS with MAGSAC++ weights of the rows within the threshold (ransac.magsac)
+        from ransac.magsac import magsac_weights, model_dof
+
+        dof = model_dof(model)
+        for _ in range(MAGSAC_ITERATIONS):
+            w = magsac_weights(r, threshold, dof)
+            use = np.flatnonzero(w > 0)
+            p = _safe_fit(model, data.take(use, axis=0), w[use])
+            fits += 1
+            if p is None:
+                break
+            c, n, r_new = _evaluate(model, p, data, threshold, scoring)
+            if c <= best.cost:
+                best, best_r = Refined(p, c, n, True), r_new
+            if np.allclose(r_new, r, rtol=1e-9, atol=1e-12 * threshold):
+                break
+            r = r_new
+    elif method == "ls":
         prev = fit_mask
         for _ in range(LS_MAX_ITERATIONS):
             inl = r <= threshold

@@ -4,6 +4,8 @@ Both return a *cost* per candidate, lower is better:
 
 * ``"msac"``:   cost = sum_i min(r_i^2, t^2)  (Torr & Zisserman's M-estimator SAC)
 * ``"ransac"``: cost = -#{i : r_i <= t}
+* ``"magsac"``: cost = sum_i rho(r_i), MAGSAC++'s loss marginalised over noise scales sigma up to
+  sigma_max = t / k (:mod:`ransac.magsac`; ``t`` is then the largest plausible inlier residual)
 
 A datum is an inlier when its residual r_i <= t (the threshold, in residual units).
 Residual matrices are scored in row chunks so that memory stays bounded for
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-SCORINGS = ("msac", "ransac")
+SCORINGS = ("msac", "ransac", "magsac")
 
 #: residual-matrix elements scored per chunk (2**17 float64 = 1 MiB: stays in cache, bounds memory)
 CHUNK_ELEMENTS = 1 << 17
@@ -24,13 +26,18 @@ MIN_BLOCK_MODELS = 8
 
 
 def cost_from_residuals(res: np.ndarray, threshold: float, scoring: str, counts: bool = True,
-                        overwrite: bool = False):
+                        overwrite: bool = False, dof: int = 2):
     """(cost (M,), num_inliers (M,) or None) for a residual matrix ``res`` (M, N).
 
     With ``overwrite=True`` the residual array is used as scratch space (saves a copy).
-    For ``"ransac"`` the inlier counts are always returned (cost = -count).
+    For ``"ransac"`` and ``"magsac"`` the inlier counts are always returned (cost = -count for RANSAC);
+    ``dof``: degrees of freedom of the residual for MAGSAC++ (:func:`ransac.magsac.model_dof`).
     """
     res = np.asarray(res, dtype=np.float64)
+    if scoring == "magsac":
+        from ransac.magsac import magsac_cost
+
+        return magsac_cost(res, threshold, dof)
     if scoring == "ransac":
         n = np.count_nonzero(res <= threshold, axis=-1).astype(np.int64)
         return -n.astype(np.float64), n
@@ -65,7 +72,17 @@ def score_models(model, models: np.ndarray, data: np.ndarray, threshold: float, 
     Costs and counts add up over data blocks, so the result does not depend on the blocking.
     """
     M, N = len(models), len(data)
-    hook = getattr(model, "score", None)
+    dof = 2
+    if scoring == "magsac":
+        from ransac.magsac import model_dof
+
+        dof = model_dof(model)
+        hook = getattr(model, "magsac_score", None)
+        if hook is not None:
+            cost, n = hook(models, data, threshold)
+            cost = np.asarray(cost, dtype=np.float64).reshape(M)
+            return np.where(np.isnan(cost), np.inf, cost), np.asarray(n, dtype=np.int64).reshape(M)
+    hook = None if scoring == "magsac" else getattr(model, "score", None)
     if hook is not None:
         if bound < np.inf and scoring == "msac" and getattr(model, "score_bound", False):
             cost, n = hook(models, data, threshold, scoring, bound=float(bound))
@@ -76,8 +93,9 @@ def score_models(model, models: np.ndarray, data: np.ndarray, threshold: float, 
         return cost, np.asarray(n, dtype=np.int64).reshape(M)
     rows = max(1, CHUNK_ELEMENTS // max(N, 1))
     if M <= rows:
-        return cost_from_residuals(model.residuals(models, data), threshold, scoring, counts, overwrite=True)
-    want_n = counts or scoring == "ransac"
+        return cost_from_residuals(model.residuals(models, data), threshold, scoring, counts, overwrite=True,
+                                   dof=dof)
+    want_n = counts or scoring in ("ransac", "magsac")
     cost = np.zeros(M, dtype=np.float64)
     n = np.zeros(M, dtype=np.int64) if want_n else None
     if rows > 1:
@@ -91,7 +109,7 @@ def score_models(model, models: np.ndarray, data: np.ndarray, threshold: float, 
         for c0 in range(0, N, cols):
             block = data if cols >= N else data[c0:c0 + cols]
             c, k = cost_from_residuals(model.residuals(models[a:b], block), threshold, scoring, want_n,
-                                       overwrite=True)
+                                       overwrite=True, dof=dof)
             cost[a:b] += c
             if n is not None:
                 n[a:b] += k

@@ -81,6 +81,16 @@ class EssentialModel(PointPairRows):
         models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
         return sampson_score_kernel(models, x1, x2, float(threshold), scoring == "msac")
 
+    #: MAGSAC++ (scoring="magsac", ransac.magsac): the Sampson distance is a residual in R^4
+    magsac_dof = 4
+
+    def magsac_score(self, models: np.ndarray, data: np.ndarray, threshold: float):
+        from ransac.magsac import SIGMA_QUANTILE, sampson_magsac_kernel
+
+        x1, x2 = self._xy(data)
+        models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
+        return sampson_magsac_kernel(models, x1, x2, float(threshold), 4, SIGMA_QUANTILE[4])
+
 
 @nb.njit(cache=True, nogil=True)
 def sampson_residuals_kernel(Es, x1, x2):
