@@ -178,7 +178,10 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     """Robustly fit ``model`` to ``data`` (N, d) by hypothesize-and-verify; returns a :class:`RansacResult`.
 
     threshold: inlier bound on ``model.residuals`` (same units, e.g. pixels); inliers have r <= t.
-    scoring: "msac" (cost sum(min(r^2, t^2)), default) or "ransac" (cost -#inliers).
+    scoring: "msac" (cost sum(min(r^2, t^2)), default), "ransac" (cost -#inliers) or "magsac" (MAGSAC++:
+      cost sum rho(r), marginalised over noise scales up to the threshold, which is then the largest plausible
+      inlier residual; the final "ls" refinement becomes sigma-consensus++ IRLS; :mod:`ransac.magsac`).
+      Whatever the scoring, the returned inliers are r <= t (docs/thresholds.md).
     confidence: probability of having drawn one all-inlier sample when the loop stops (see the
       stopping rule below); min_iterations, max_iterations: bounds on the samples drawn.
     sampler: "uniform" or "prosac"; ``scores`` (N,) are per-datum quality values for PROSAC,

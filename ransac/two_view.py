@@ -4,9 +4,11 @@ Conventions
 - Image points are **pixels** (N, 2) at this API; they are normalised inside (x_n = K^-1 [u, v, 1]).
 - Relative pose: X2 = R @ X1 + t maps camera-1 coordinates into camera 2; ``t`` has unit norm
   (monocular scale is unknown); E = [t]x R, so x2n^T E x1n = 0; F = K2^-T E K1^-1.
-- ``threshold`` is in pixels and bounds the Sampson distance. For the essential matrix it is converted
-  to normalised units as ``threshold / f_mean`` with f_mean the mean of fx, fy of K1 and K2 (OpenCV
-  does the same with its single camera matrix).
+- ``threshold`` is in pixels and bounds the Sampson distance (not squared: inliers have r <= threshold,
+  the rule OpenCV's USAC flags use too). For the essential matrix it is converted to normalised units as
+  ``threshold / f_mean`` with f_mean the mean of fx, fy of K1 and K2 (OpenCV does the same with its single
+  camera matrix). With ``scoring="magsac"`` it is the largest plausible inlier residual (MAGSAC++,
+  :mod:`ransac.magsac`). Every model's definition, and how it relates to OpenCV's: ``docs/thresholds.md``.
 - Too few correspondences (< 5 for the five-point solver, < 8 for eight-point, < 7 / 8 for F) are
   *not* an exception: the result has ``success=False`` and ``degenerate="too_few_points"``, so a
   tracker can react; nor is a consensus no better than chance (``degenerate="not_significant"``,
@@ -547,7 +549,9 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
 
     Keyword options: ``threshold`` pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping
     rule; ``solver`` "7pt" (default; 1 or 3 candidates per sample) or "8pt"; ``scores`` (N,), higher is
-    better, switch to PROSAC; ``seed``. F has unit Frobenius norm.
+    better, switch to PROSAC; ``seed``. F has unit Frobenius norm. LO refits and the final refit are
+    polished by Levenberg-Marquardt on the Sampson error (``F_NONLINEAR``). ``scoring="magsac"`` (an engine
+    option) treats ``threshold`` as the largest plausible inlier residual (docs/thresholds.md).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
     sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
     min(100, N // 4) rows from N = 200), batch_size, max_nfa.
