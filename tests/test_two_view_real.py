@@ -98,3 +98,31 @@ def test_adelaide_fundamental_inliers_match_the_labels(adelaide, solver):
     # consistent with F (PROVENANCE.md), so precision cannot be exactly 1
     assert precision.min() > 0.9 and precision.mean() > 0.95
     assert recall.min() > 0.75 and recall.mean() > 0.85
+
+
+def _mean_f1(root, threshold, **kw):
+    f1 = []
+    for scene in ADELAIDE:
+        a = np.loadtxt(root / f"{scene}_pts.txt")
+        labels = a[:, 6] > 0
+        r = find_fundamental(a[:, 0:2], a[:, 3:5], threshold=threshold, seed=0, **kw)
+        tp = (r.inliers & labels).sum()
+        p, q = tp / max(r.inliers.sum(), 1), tp / labels.sum()
+        f1.append(2 * p * q / (p + q))
+    return float(np.mean(f1))
+
+
+def test_adelaide_f1_with_the_sampson_polished_F():
+    # measured here (seed 0): mean F1 0.9615 at 1 px, 0.9788 at 2 px (linear eight-point refits before:
+    # 0.9550 / 0.9807 -- scripts/bench_f_labelled.py; cv2 USAC_ACCURATE 0.9621 / 0.9812)
+    assert _mean_f1(adelaide_root(), 1.0) > 0.958
+
+
+def test_adelaide_magsac_f1_holds_at_a_threshold_three_times_too_large():
+    # measured here (seed 0 and seeds 0-2): best F1 at 3 px (0.9845 over seeds 0-2); at 9 px 0.979
+    root = adelaide_root()
+    assert _mean_f1(root, 9.0, scoring="magsac") > _mean_f1(root, 3.0, scoring="magsac") - 0.01
+
+
+def adelaide_root():
+    return shared_data("adelaidermf_F_labelled")
