@@ -37,6 +37,11 @@ LO_MAX_RUNS = 50
 #: exceeds that of the last locally optimised model by this fraction (a new best with about the
 #: same support mostly converges to the same refit; LO dominated the per-call time)
 LO_MIN_GAIN = 0.05
+#: a model may set ``lo_near_best = m`` (e.g. FundamentalModel(nonlinear=True)): then a batch with no new best
+#: still has its lowest-cost candidate locally optimised when that raw cost is within (1 + m) times the best
+#: (locally optimised) cost -- a raw hypothesis of a better basin seldom beats an LO-polished one of a worse
+#: basin; at most this many such runs per call
+LO_NEAR_MAX_RUNS = 10
 
 
 @dataclass(repr=False)
@@ -264,7 +269,8 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     need = max_iterations            # samples needed under the current best: max(N(w), min_iterations), capped
     k = 0                            # samples drawn and used so far
     num_models = 0
-    batches = lo_runs = lo_improved = pretest_rejected = 0
+    batches = lo_runs = lo_improved = pretest_rejected = near_runs = near_improved = 0
+    lo_near = getattr(model, "lo_near_best", None)
     tested = 0                       # hypotheses of the samples used (and LO refits): T of the significance test
     t_fit = t_score = t_lo = 0.0
     grow = MIN_BATCH
@@ -336,6 +342,23 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
             t_score += time.perf_counter() - t1
 
             if M == 0 or not cost.min() < best_cost:
+                if (lo_near and M and local_optimization and best_params is not None and near_runs < LO_NEAR_MAX_RUNS
+                        and np.isfinite(cost.min()) and cost.min() < (1.0 + lo_near) * best_cost):
+                    # the best candidate of the batch is near the best: does its own basin go lower?
+                    near_runs += 1
+                    j = int(np.argmin(cost))
+                    t_lo0 = time.perf_counter()
+                    lo = local_optimize(model, data, models[j], threshold, scoring, float(cost[j]))
+                    t_lo += time.perf_counter() - t_lo0
+                    tested += int(lo.fits)
+                    if lo.improved and lo.cost < best_cost:
+                        near_improved += 1
+                        best_params, best_cost, best_count = lo.params, lo.cost, lo.num_inliers
+                        best_fit = (lo.info["fit_mask"], lo.info["residuals"])
+                        best_iteration = k + int(owner[j]) + 1
+                        best_req = requirement(best_count, best_params)
+                        lo_count = best_count
+                        need = need_for(best_req)
                 k += B                       # no candidate beats the best: nothing to walk
                 tested += M
                 continue
@@ -402,7 +425,8 @@ def ransac(data, model, threshold, *, scoring="msac", confidence=0.999, min_iter
     else:
         stop_reason = "max_iterations"
 
-    info = {"batches": batches, "lo_runs": lo_runs, "lo_improved": lo_improved,
+    info = {"batches": batches, "lo_runs": lo_runs, "lo_improved": lo_improved, "lo_near_runs": near_runs,
+            "lo_near_improved": near_improved,
             "best_iteration": best_iteration, "pretest_rejected": pretest_rejected,
             "scoring": scoring, "sampler": sampler_name, "time_minimal_fit_s": t_fit,
             "time_scoring_s": t_score, "time_lo_s": t_lo}

@@ -99,6 +99,12 @@ LO_MAX_INLIER_RATIO = 0.4
 #: error of their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error
 #: and left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
 F_NONLINEAR = True
+#: find_fundamental (MSAC / RANSAC scoring): a batch without a new best still has its best candidate locally
+#: optimised when its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF
+#: scenes the search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured
+#: mean F1 over seeds 0-5 at 1 / 1.5 / 2 / 3 px: 0.9590 / 0.9730 / 0.9796 / 0.9828 -> 0.9617 / 0.9752 / 0.9787 /
+#: 0.9826. Not with scoring="magsac" (there it lowered F1 at 3 px, 0.9845 -> 0.9828, seeds 0-2)
+F_LO_NEAR_BEST = 0.5
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -572,7 +578,8 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     from ransac.models.fundamental import FundamentalModel
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
-    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR), threshold, rng, opts)
+    near = None if opts.get("scoring", "msac") == "magsac" else F_LO_NEAR_BEST
+    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR, lo_near_best=near), threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if F is not None:

@@ -271,3 +271,18 @@ def test_local_optimize_follows_a_models_own_lo_schedule():
     model.lo_factors, model.lo_final_iterations = (1.0,), 0
     own = local_optimize(model, pts, start, 1.0, "msac", cost)
     assert own.fits == 1 and own.improved and own.cost < cost
+
+
+def test_lo_near_best_runs_only_for_models_that_ask_for_it():
+    from ransac.engine import ransac
+    from ransac.models.fundamental import FundamentalModel
+    from tests.test_two_view_api import make_scene
+
+    s = make_scene(70, n=300, outlier_ratio=0.5)
+    data = np.column_stack([s["p1"], s["p2"]])
+    plain = ransac(data, FundamentalModel(nonlinear=True), 1.0, seed=0)
+    assert plain.info["lo_near_runs"] == 0
+    near = ransac(data, FundamentalModel(nonlinear=True, lo_near_best=0.5), 1.0, seed=0)
+    assert 0 < near.info["lo_near_runs"] <= 10
+    again = ransac(data, FundamentalModel(nonlinear=True, lo_near_best=0.5), 1.0, seed=0)
+    assert np.array_equal(near.model, again.model) and near.score == again.score

@@ -27,7 +27,8 @@ class FundamentalModel(PointPairRows):
     point_dim = 2
 
     def __init__(self, solver: str = "7pt", nonlinear: bool = False, nonlinear_iterations: int = 10,
-                 lo_factors: tuple | None = None, lo_final_iterations: int | None = None):
+                 lo_factors: tuple | None = None, lo_final_iterations: int | None = None,
+                 lo_near_best: float | None = None):
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(map(repr, _SOLVERS))}; got {solver!r}")
         self.solver = solver
@@ -39,6 +40,9 @@ class FundamentalModel(PointPairRows):
             self.lo_factors = tuple(lo_factors)
         if lo_final_iterations is not None:
             self.lo_final_iterations = int(lo_final_iterations)
+        # the engine also locally optimises a batch's best candidate within (1 + this) of the best cost
+        # (ransac.engine.LO_NEAR_MAX_RUNS)
+        self.lo_near_best = None if lo_near_best is None else float(lo_near_best)
 
     def minimal_fit(self, data: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x1, x2 = self._xy(data)
