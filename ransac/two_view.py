@@ -103,8 +103,13 @@ F_NONLINEAR = True
 #: optimised when its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF
 #: scenes the search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured
 #: mean F1 over seeds 0-5 at 1 / 1.5 / 2 / 3 px: 0.9590 / 0.9730 / 0.9796 / 0.9828 -> 0.9617 / 0.9752 / 0.9787 /
-#: 0.9826. Not with scoring="magsac" (there it lowered F1 at 3 px, 0.9845 -> 0.9828, seeds 0-2)
+#: 0.9826 (0.9618 / 0.9746 / 0.9791 / 0.9831 with the LO below). Not with scoring="magsac" (there it lowered F1
+#: at 3 px, 0.9845 -> 0.9828, seeds 0-2)
 F_LO_NEAR_BEST = 0.5
+#: ... and its LO (threshold factors, final refits; ransac.refine.local_optimize) with LM-polished fits: two steps
+#: and one final refit, as for E (the engine's 4 + 3 linear refits took twice the time for the same F1)
+F_LO_FACTORS = (3.0, 1.0)
+F_LO_FINAL_ITERATIONS = 1
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -579,7 +584,9 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
     near = None if opts.get("scoring", "msac") == "magsac" else F_LO_NEAR_BEST
-    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR, lo_near_best=near), threshold, rng, opts)
+    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR, lo_near_best=near,
+                                                      lo_factors=F_LO_FACTORS if F_NONLINEAR else None,
+                                                      lo_final_iterations=F_LO_FINAL_ITERATIONS if F_NONLINEAR else None), threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if F is not None:

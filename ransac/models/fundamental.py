@@ -61,12 +61,11 @@ class FundamentalModel(PointPairRows):
         data = np.asarray(data, dtype=np.float64)
         if len(data) < 8:
             return None
-        F = eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
-        if F is None or not self.nonlinear:
-            return F
-        from ransac.solvers.fundamental_lm import refine_fundamental
+        if not self.nonlinear:
+            return eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
+        from ransac.solvers.fundamental_lm import fit_fundamental
 
-        return refine_fundamental(F, data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations)[0]
+        return fit_fundamental(data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations)
 
     def residuals(self, models: np.ndarray, data: np.ndarray) -> np.ndarray:
         x1, x2 = self._xy(data)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["refine_fundamental"]
+__all__ = ["refine_fundamental", "fit_fundamental"]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -88,6 +88,7 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
     g = np.zeros(9)
     JtJ = np.zeros((7, 7))
     Jtr = np.zeros(7)
+    J = np.zeros(7)
     Sd = np.zeros((3, 3))
     Sd[1, 1] = 1.0
     for it in range(1, max_iterations + 1):
@@ -126,22 +127,23 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
             sd = np.sqrt(d)
             r = e / sd
             # dr/dF_jk = x2_j x1_k / sd - 0.5 e d^-1.5 dd/dF_jk
-            h1 = (x0, y0, 1.0)
-            h2 = (x1, y1, 1.0)
-            q = 0.5 * e / (d * sd)
-            for j in range(3):
-                for k in range(3):
-                    dd = 0.0
-                    if j == 0:
-                        dd += 2.0 * a0 * h1[k]
-                    elif j == 1:
-                        dd += 2.0 * a1 * h1[k]
-                    if k == 0:
-                        dd += 2.0 * b0 * h2[j]
-                    elif k == 1:
-                        dd += 2.0 * b1 * h2[j]
-                    g[3 * j + k] = h2[j] * h1[k] / sd - q * dd
-            J = g @ G
+            q = e / (d * sd)
+            isd = 1.0 / sd
+            # g_jk = x2_j x1_k / sd - (e / (2 d sd)) dd/dF_jk, dd/dF_jk = 2 a_j x1_k [j < 2] + 2 b_k x2_j [k < 2]
+            g[0] = x1 * x0 * isd - q * (a0 * x0 + b0 * x1)
+            g[1] = x1 * y0 * isd - q * (a0 * y0 + b1 * x1)
+            g[2] = x1 * isd - q * a0
+            g[3] = y1 * x0 * isd - q * (a1 * x0 + b0 * y1)
+            g[4] = y1 * y0 * isd - q * (a1 * y0 + b1 * y1)
+            g[5] = y1 * isd - q * a1
+            g[6] = x0 * isd - q * b0
+            g[7] = y0 * isd - q * b1
+            g[8] = isd
+            for p in range(7):
+                acc = 0.0
+                for q in range(9):
+                    acc += g[q] * G[q, p]
+                J[p] = acc
             wi = w[i]
             for p in range(7):
                 Jtr[p] += wi * J[p] * r
@@ -174,14 +176,43 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
     return F, c0, cost, it
 
 
-def _normalisation(x1, x2):
-    c1 = x1.mean(axis=0)
-    c2 = x2.mean(axis=0)
-    d = 0.5 * (np.sqrt(((x1 - c1) ** 2).sum(axis=1)).mean() + np.sqrt(((x2 - c2) ** 2).sum(axis=1)).mean())
-    s = np.sqrt(2.0) / d if d > 0 else 1.0
-    T1 = np.array([[s, 0.0, -s * c1[0]], [0.0, s, -s * c1[1]], [0.0, 0.0, 1.0]])
-    T2 = np.array([[s, 0.0, -s * c2[0]], [0.0, s, -s * c2[1]], [0.0, 0.0, 1.0]])
-    return T1, T2, s
+@nb.njit(cache=True, nogil=True)
+def _normalise_pair(x1, x2):
+    """Centred coordinates of both images times ONE common scale (mean distance sqrt(2) over both):
+    (u1, v1, u2, v2) contiguous arrays, the scale s and the centroids c1, c2."""
+    n = x1.shape[0]
+    c1x = c1y = c2x = c2y = 0.0
+    for i in range(n):
+        c1x += x1[i, 0]
+        c1y += x1[i, 1]
+        c2x += x2[i, 0]
+        c2y += x2[i, 1]
+    c1x /= n
+    c1y /= n
+    c2x /= n
+    c2y /= n
+    d = 0.0
+    for i in range(n):
+        d += np.sqrt((x1[i, 0] - c1x) ** 2 + (x1[i, 1] - c1y) ** 2) + np.sqrt((x2[i, 0] - c2x) ** 2
+                                                                             + (x2[i, 1] - c2y) ** 2)
+    d /= 2.0 * n
+    s = np.sqrt(2.0) / d if d > 0.0 else 1.0
+    u1 = np.empty(n)
+    v1 = np.empty(n)
+    u2 = np.empty(n)
+    v2 = np.empty(n)
+    for i in range(n):
+        u1[i] = s * (x1[i, 0] - c1x)
+        v1[i] = s * (x1[i, 1] - c1y)
+        u2[i] = s * (x2[i, 0] - c2x)
+        v2[i] = s * (x2[i, 1] - c2y)
+    return u1, v1, u2, v2, s, c1x, c1y, c2x, c2y
+
+
+def _transforms(s, c1x, c1y, c2x, c2y):
+    T1 = np.array([[s, 0.0, -s * c1x], [0.0, s, -s * c1y], [0.0, 0.0, 1.0]])
+    T2 = np.array([[s, 0.0, -s * c2x], [0.0, s, -s * c2y], [0.0, 0.0, 1.0]])
+    return T1, T2
 
 
 def refine_fundamental(F, x1, x2, weights=None, max_iterations: int = 10):
@@ -194,13 +225,39 @@ def refine_fundamental(F, x1, x2, weights=None, max_iterations: int = 10):
     x1 = np.ascontiguousarray(x1, dtype=np.float64)
     x2 = np.ascontiguousarray(x2, dtype=np.float64)
     w = np.ones(len(x1)) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
-    T1, T2, s = _normalisation(x1, x2)
+    u1, v1, u2, v2, s, c1x, c1y, c2x, c2y = _normalise_pair(x1, x2)
+    T1, T2 = _transforms(s, c1x, c1y, c2x, c2y)
     F = np.asarray(F, dtype=np.float64)
-    Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
+    # F_n = T2^-T F T1^-1 with T^-1 = [[1/s, 0, c], [0, 1/s, c], [0, 0, 1]]
+    Ti1 = np.array([[1.0 / s, 0.0, c1x], [0.0, 1.0 / s, c1y], [0.0, 0.0, 1.0]])
+    Ti2 = np.array([[1.0 / s, 0.0, c2x], [0.0, 1.0 / s, c2y], [0.0, 0.0, 1.0]])
+    Fn = Ti2.T @ F @ Ti1
     Fn = Fn / np.linalg.norm(Fn)
-    p1 = x1 * s + T1[:2, 2]
-    p2 = x2 * s + T2[:2, 2]
-    Fr, c0, c1, it = _lm(np.ascontiguousarray(Fn), np.ascontiguousarray(p1[:, 0]), np.ascontiguousarray(p1[:, 1]),
-                         np.ascontiguousarray(p2[:, 0]), np.ascontiguousarray(p2[:, 1]), w, int(max_iterations))
+    Fr, c0, c1, it = _lm(np.ascontiguousarray(Fn), u1, v1, u2, v2, w, int(max_iterations))
     Fp = T2.T @ Fr @ T1
     return Fp / np.linalg.norm(Fp), c0 / s**2, c1 / s**2, int(it)
+
+
+def fit_fundamental(x1, x2, weights=None, max_iterations: int = 10):
+    """Non-minimal F from N >= 8 pixel correspondences: weighted linear eight-point (in the common-scale
+    normalisation above), rank 2 by SVD, then LM on the weighted Sampson error. F (3, 3), unit Frobenius
+    norm, or None when the linear system is degenerate (fewer than 8 rows with positive weight, or a
+    non-unique null space)."""
+    from ransac.models.essential import _epipolar_normal_matrix
+
+    x1 = np.ascontiguousarray(x1, dtype=np.float64)
+    x2 = np.ascontiguousarray(x2, dtype=np.float64)
+    w = np.ones(len(x1)) if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    if np.count_nonzero(w > 0) < 8:
+        return None
+    u1, v1, u2, v2, s, c1x, c1y, c2x, c2y = _normalise_pair(x1, x2)
+    T1, T2 = _transforms(s, c1x, c1y, c2x, c2y)
+    ev, V = np.linalg.eigh(_epipolar_normal_matrix(np.column_stack((u1, v1)), np.column_stack((u2, v2)), w))
+    if not np.isfinite(ev).all() or ev[1] <= 1e-14 * max(ev[-1], 1e-300):
+        return None
+    U, S, Vt = np.linalg.svd(V[:, 0].reshape(3, 3))
+    Fn = U @ np.diag([S[0], S[1], 0.0]) @ Vt
+    Fr, _, _, _ = _lm(np.ascontiguousarray(Fn / np.linalg.norm(Fn)), u1, v1, u2, v2, w, int(max_iterations))
+    Fp = T2.T @ Fr @ T1
+    n = np.linalg.norm(Fp)
+    return Fp / n if np.isfinite(n) and n > 0 else None
