@@ -54,6 +54,8 @@ _EXPORTS = {
     "RelativePoseResult": "ransac.two_view",
     "EssentialResult": "ransac.two_view",
     "FundamentalResult": "ransac.two_view",
+    "RelativePoseOptions": "ransac.two_view",
+    "FundamentalOptions": "ransac.two_view",
     "sampson_distance": "ransac.geometry",
 }
 

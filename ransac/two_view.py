@@ -42,74 +42,103 @@ from ransac._checks import (as_points, check_camera_matrix, check_choice, check_
 from ransac.geometry import (_proper_rotation, decompose_essential, fit_rotation_kernel, rotation_inliers_kernel,
                              skew)
 
-__all__ = ["RelativePoseResult", "EssentialResult", "FundamentalResult", "estimate_relative_pose",
-           "find_essential", "find_fundamental", "recover_pose"]
+__all__ = ["RelativePoseResult", "EssentialResult", "FundamentalResult", "RelativePoseOptions",
+           "FundamentalOptions", "DEFAULT_RELATIVE_POSE_OPTIONS", "DEFAULT_FUNDAMENTAL_OPTIONS",
+           "estimate_relative_pose", "find_essential", "find_fundamental", "recover_pose"]
 
-#: a point is "static" when it moved less than the threshold; this share of static points means no motion
-NO_MOTION_STATIC_FRACTION = 0.5
-#: degeneracy checks: share of the E inliers a rotation (or homography) must explain
-PURE_ROTATION_RATIO = 0.85
-PLANAR_RATIO = 0.85
-#: the degeneracy ratios are measured on at most this many (random) inliers
-DEGENERACY_ROWS = 300
-#: cheap pre-checks skip the full rotation / homography fits when a first estimate explains less than this
-#: fraction of the ratio needed (E's rotation refitted to the inliers; the best 4-point homography)
-PRECHECK_FRACTION = 0.5
-PRECHECK_BAND = 8.0
-#: the cheirality vote (four decompositions of E, all triangulated) uses at most this many random inliers;
-#: the chosen pose then triangulates every inlier
-CHEIRALITY_ROWS = 256
-#: transfer errors (rotation, homography) are 2-D and carry the noise of both images: their inlier band
-#: is this multiple of the (1-D, Sampson) threshold
-TRANSFER_THRESHOLD_FACTOR = 2.0
-#: robust loss of the final refinement and its iterations
-REFINE_LOSS = "cauchy"
-REFINE_ITERATIONS = 10
-#: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
-FRONT_ROUNDS = 4
-#: ... and it stops once a round lowers that cost by less than this fraction
-FRONT_MIN_GAIN = 1e-3
-#: the refinement's rows (and the cost it compares) use this multiple of the threshold where RANSAC found at
-#: least FRONT_BAND_MIN_RATIO inliers (the robust loss keeps scale = threshold): the tails of the inlier noise
-#: (~16% of the inliers at sigma = thr / 2) then still count. With more outliers the wider band lets in more
-#: of them than it gains (measured at N = 4000, 70% outliers), and the band is the threshold itself
-FRONT_BAND = 2.0
-FRONT_BAND_MIN_RATIO = 0.4
-#: ... and an inlier behind a camera still counts when its rays' parallax (sin) is below this multiple of the
-#: threshold: its depth sign is noise (small baselines, far points), and dropping it biased the pose
-FRONT_MIN_PARALLAX = 4.0
-#: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4) for N >= 200
-PRETEST_ROWS = 100
-#: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this ratio,
-#: minimal samples per round, rounds); none above the last ratio (measured: no gain there, only time)
-SEARCH_TIERS = ((0.25, 400, 3), (0.35, 80, 1))
-#: ... and (samples, rounds) at any inlier ratio when the inliers' median parallax (sin of the ray angle) is
-#: below this multiple of the threshold (normalised units)
-SEARCH_LOW_PARALLAX = 6.0
-SEARCH_LOW_PARALLAX_TIER = (100, 2)
-SEARCH_POLISH = 2
-SEARCH_BAND = 4.0
-SEARCH_SAMPLE_BAND = 1.0
-#: LO-RANSAC refits of E are polished by a few LM steps on the Sampson error (see EssentialModel)
-NONLINEAR_LO = True
-#: estimate_relative_pose: LO-RANSAC only for a best model with at most this inlier ratio (above it the loop
-#: stops after a few dozen samples and the final refinement does LO's work once; measured faster, as accurate)
-LO_MAX_INLIER_RATIO = 0.4
-#: find_fundamental: LO refits and the final refinement of F are polished by Levenberg-Marquardt on the Sampson
-#: error of their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error
-#: and left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
-F_NONLINEAR = True
-#: find_fundamental (MSAC / RANSAC scoring): a batch without a new best still has its best candidate locally
-#: optimised when its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF
-#: scenes the search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured
-#: mean F1 over seeds 0-5 at 1 / 1.5 / 2 / 3 px: 0.9590 / 0.9730 / 0.9796 / 0.9828 -> 0.9617 / 0.9752 / 0.9787 /
-#: 0.9826 (0.9618 / 0.9746 / 0.9791 / 0.9831 with the LO below). Not with scoring="magsac" (there it lowered F1
-#: at 3 px, 0.9845 -> 0.9828, seeds 0-2)
-F_LO_NEAR_BEST = 0.5
-#: ... and its LO (threshold factors, final refits; ransac.refine.local_optimize) with LM-polished fits: two steps
-#: and one final refit, as for E (the engine's 4 + 3 linear refits took twice the time for the same F1)
-F_LO_FACTORS = (3.0, 1.0)
-F_LO_FINAL_ITERATIONS = 1
+@dataclass(frozen=True)
+class RelativePoseOptions:
+    """Tuning of :func:`estimate_relative_pose` (and of :func:`find_essential`: ``pretest_rows``,
+    ``nonlinear_lo``), with the measured defaults; pass ``options=RelativePoseOptions(...)`` or
+    ``dataclasses.replace(DEFAULT_RELATIVE_POSE_OPTIONS, front_band=1.0)``. Thresholds below are multiples
+    of the (normalised) Sampson threshold unless they say otherwise.
+    """
+    #: a point is "static" when it moved less than the threshold; this share of static points means no motion
+    no_motion_static_fraction: float = 0.5
+    #: degeneracy checks: share of the E inliers a rotation (or homography) must explain
+    pure_rotation_ratio: float = 0.85
+    planar_ratio: float = 0.85
+    #: the degeneracy ratios are measured on at most this many (random) inliers
+    degeneracy_rows: int = 300
+    #: cheap pre-checks skip the full rotation / homography fits when a first estimate explains less than this
+    #: fraction of the ratio needed (E's rotation refitted to the inliers; the best 4-point homography)
+    precheck_fraction: float = 0.5
+    precheck_band: float = 8.0
+    #: the cheirality vote (four decompositions of E, all triangulated) uses at most this many random inliers;
+    #: the chosen pose then triangulates every inlier
+    cheirality_rows: int = 256
+    #: transfer errors (rotation, homography) are 2-D and carry the noise of both images: their inlier band
+    #: is this multiple of the (1-D, Sampson) threshold
+    transfer_threshold_factor: float = 2.0
+    #: robust loss of the final refinement and its iterations
+    refine_loss: str = "cauchy"
+    refine_iterations: int = 10
+    #: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
+    front_rounds: int = 4
+    #: ... and it stops once a round lowers that cost by less than this fraction
+    front_min_gain: float = 1e-3
+    #: the refinement's rows (and the cost it compares) use this multiple of the threshold where RANSAC found
+    #: at least front_band_min_ratio inliers (the robust loss keeps scale = threshold): the tails of the inlier
+    #: noise (~16% of the inliers at sigma = thr / 2) then still count. With more outliers the wider band lets
+    #: in more of them than it gains (measured at N = 4000, 70% outliers), and the band is the threshold itself
+    front_band: float = 2.0
+    front_band_min_ratio: float = 0.4
+    #: ... and an inlier behind a camera still counts when its rays' parallax (sin) is below this multiple of
+    #: the threshold: its depth sign is noise (small baselines, far points), and dropping it biased the pose
+    front_min_parallax: float = 4.0
+    #: engine pretest (rows scored first; only hypotheses plausible there are fully scored): min(this, N // 4)
+    #: for N >= 200
+    pretest_rows: int = 100
+    #: local search after RANSAC (see _local_search), by the inlier ratio of the polished pose: (below this
+    #: ratio, minimal samples per round, rounds); none above the last ratio (measured: no gain there, only time)
+    search_tiers: tuple = ((0.25, 400, 3), (0.35, 80, 1))
+    #: ... and (samples, rounds) at any inlier ratio when the inliers' median parallax (sin of the ray angle)
+    #: is below this multiple of the threshold (normalised units)
+    search_low_parallax: float = 6.0
+    search_low_parallax_tier: tuple = (100, 2)
+    search_polish: int = 2
+    search_band: float = 4.0
+    search_sample_band: float = 1.0
+    #: LO-RANSAC refits of E are polished by a few LM steps on the Sampson error (see EssentialModel)
+    nonlinear_lo: bool = True
+    #: LO-RANSAC only for a best model with at most this inlier ratio (above it the loop stops after a few
+    #: dozen samples and the final refinement does LO's work once; measured faster, as accurate); with refine
+    lo_max_inlier_ratio: float = 0.4
+
+
+@dataclass(frozen=True)
+class FundamentalOptions:
+    """Tuning of :func:`find_fundamental`, with the measured defaults (``options=FundamentalOptions(...)``)."""
+    #: LO refits and the final refinement of F are polished by Levenberg-Marquardt on the Sampson error of
+    #: their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error and
+    #: left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
+    nonlinear: bool = True
+    #: (MSAC / RANSAC scoring) a batch without a new best still has its best candidate locally optimised when
+    #: its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF scenes the
+    #: search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured mean
+    #: F1 over seeds 0-5 at 1 / 1.5 / 2 / 3 px: 0.9590 / 0.9730 / 0.9796 / 0.9828 -> 0.9617 / 0.9752 / 0.9787 /
+    #: 0.9826 (0.9618 / 0.9746 / 0.9791 / 0.9831 with the LO below). Not with scoring="magsac" (there it
+    #: lowered F1 at 3 px, 0.9845 -> 0.9828, seeds 0-2). None: off
+    lo_near_best: float | None = 0.5
+    #: with ``nonlinear``: LO threshold factors and final refits (ransac.refine.local_optimize) of the
+    #: LM-polished fits: two steps and one final refit, as for E (the engine's 4 + 3 linear refits took twice
+    #: the time for the same F1)
+    lo_factors: tuple = (3.0, 1.0)
+    lo_final_iterations: int = 1
+    #: engine pretest rows, min(this, N // 4) for N >= 200
+    pretest_rows: int = 100
+
+
+DEFAULT_RELATIVE_POSE_OPTIONS = RelativePoseOptions()
+DEFAULT_FUNDAMENTAL_OPTIONS = FundamentalOptions()
+
+
+def _check_options(options, cls, default):
+    if options is None:
+        return default
+    if not isinstance(options, cls):
+        raise ValueError(f"options must be a {cls.__name__} (or None for the defaults), got {type(options).__name__}")
+    return options
 
 
 # ----------------------------------------------------------------------------------------------- results
@@ -239,10 +268,11 @@ def _check_scores(scores, n):
     return s
 
 
-def _default_pretest(n: int) -> int:
-    """Rows the engine pre-tests each hypothesis on (0 = off): a quarter of N, at most PRETEST_ROWS, from
-    N = 200 on (measured at N = 200: 50 rows as accurate, 6-16% faster at 50-70% outliers)."""
-    return min(PRETEST_ROWS, n // 4) if n >= 200 else 0
+def _default_pretest(n: int, rows: int = 100) -> int:
+    """Rows the engine pre-tests each hypothesis on (0 = off): a quarter of N, at most ``rows``
+    (options.pretest_rows), from N = 200 on (measured at N = 200: 50 rows as accurate, 6-16% faster at 50-70%
+    outliers)."""
+    return min(rows, n // 4) if n >= 200 else 0
 
 
 #: engine options a two-view function sets itself or takes under its own name
@@ -354,18 +384,18 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
         return np.zeros(n, dtype=bool)
 
 
-def _front_cost(R, t, x1n, x2n, thr):
+def _front_cost(R, t, x1n, x2n, thr, min_parallax=DEFAULT_RELATIVE_POSE_OPTIONS.front_min_parallax):
     """(cost, rows) of the pose (R, t) with cheirality: MSAC sum(min(r^2, thr^2)) where a Sampson inlier
     triangulated behind either camera counts as an outlier (thr^2); rows = the inliers in front."""
     from ransac.geometry import front_inlier_cost
 
     cost, use = front_inlier_cost(np.ascontiguousarray(R, dtype=np.float64),
                                   np.ascontiguousarray(t, dtype=np.float64), x1n, x2n, float(thr),
-                                  FRONT_MIN_PARALLAX * float(thr))
+                                  min_parallax * float(thr))
     return float(cost), np.flatnonzero(use)
 
 
-def _polish_front(R, t, x1n, x2n, thr, band=1.0, rounds=FRONT_ROUNDS):
+def _polish_front(R, t, x1n, x2n, thr, band=1.0, o=DEFAULT_RELATIVE_POSE_OPTIONS):
     """Robust LM (ransac.refine_pose) on the Sampson inliers of (R, t) (within ``band`` x ``thr``; the loss
     scale is ``thr``) that lie in front of both cameras.
 
@@ -380,20 +410,20 @@ def _polish_front(R, t, x1n, x2n, thr, band=1.0, rounds=FRONT_ROUNDS):
 
     scale = thr
     thr = band * thr
-    cost, use = _front_cost(R, t, x1n, x2n, thr)
+    cost, use = _front_cost(R, t, x1n, x2n, thr, o.front_min_parallax)
     prev = None
-    for _ in range(rounds):
+    for _ in range(o.front_rounds):
         if len(use) < 5 or (prev is not None and np.array_equal(use, prev)):
             break
         prev = use
-        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=scale, loss=REFINE_LOSS,
-                                  max_iterations=REFINE_ITERATIONS)
+        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=scale, loss=o.refine_loss,
+                                  max_iterations=o.refine_iterations)
         if not rr.improved:
             break
-        c, u = _front_cost(rr.R, rr.t, x1n, x2n, thr)
+        c, u = _front_cost(rr.R, rr.t, x1n, x2n, thr, o.front_min_parallax)
         if c > cost:
             break
-        converged = cost - c <= FRONT_MIN_GAIN * cost
+        converged = cost - c <= o.front_min_gain * cost
         R, t, cost, use = rr.R, rr.t, c, u
         if converged:
             break
@@ -409,7 +439,7 @@ def _median_parallax(R, x1n, x2n, rows) -> float:
     return float(np.median(np.linalg.norm(np.cross(a, b), axis=1)))
 
 
-def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=None):
+def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=None, o=DEFAULT_RELATIVE_POSE_OPTIONS):
     """Explore around (R, t): minimal samples from its inliers, the best few candidates polished.
 
     Minimal samples of the inliers give hypotheses that are *not* tied to the current inlier set (LO
@@ -424,12 +454,12 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=No
     improved_rounds = 0
     # low inlier ratios: RANSAC saw few all-inlier samples, so the search draws more
     ratio = _sampson_inliers(skew(t) @ R, x1n, x2n, thr).mean()
-    tiers = [tr for tr in SEARCH_TIERS if ratio < tr[0]] if tier is None else [(1.0,) + tuple(tier)]
+    tiers = [tr for tr in o.search_tiers if ratio < tr[0]] if tier is None else [(1.0,) + tuple(tier)]
     if not tiers:
         return cost, R, t, 0
     _, n_samples, rounds = tiers[0]
     for _ in range(rounds):
-        idx = np.flatnonzero(_sampson_inliers(skew(t) @ R, x1n, x2n, SEARCH_SAMPLE_BAND * thr))
+        idx = np.flatnonzero(_sampson_inliers(skew(t) @ R, x1n, x2n, o.search_sample_band * thr))
         if len(idx) < 2 * model.sample_size:
             break
         samples = idx[floyd_sample(rng, len(idx), model.sample_size, n_samples)]
@@ -438,15 +468,15 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=No
             break
         # rank the candidates on the rows near the current model only (the others are outliers to every
         # nearby candidate and add the same t^2 to each cost); the few polished ones compete on all rows
-        near = _sampson_inliers(skew(t) @ R, x1n, x2n, SEARCH_BAND * thr)
+        near = _sampson_inliers(skew(t) @ R, x1n, x2n, o.search_band * thr)
         costs, _ = model.score(Es, np.ascontiguousarray(data[near]), thr, "msac")
         better = False
-        for j in np.argsort(costs, kind="stable")[:SEARCH_POLISH]:
-            vote = _vote_rows(_sampson_inliers(Es[j], x1n, x2n, thr), rng)
+        for j in np.argsort(costs, kind="stable")[:o.search_polish]:
+            vote = _vote_rows(_sampson_inliers(Es[j], x1n, x2n, thr), rng, o.cheirality_rows)
             if len(vote) < model.sample_size:
                 continue
             Rj, tj, _ = choose_pose(Es[j], x1n[vote], x2n[vote])
-            Rj, tj, cj = _polish_front(Rj, tj, x1n, x2n, thr, band)
+            Rj, tj, cj = _polish_front(Rj, tj, x1n, x2n, thr, band, o)
             if cj < cost:
                 cost, R, t, better = cj, Rj, tj, True
         if not better:
@@ -455,10 +485,10 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=No
     return cost, R, t, improved_rounds
 
 
-def _vote_rows(inl, rng):
-    """Rows of the cheirality vote: the inliers, at most CHEIRALITY_ROWS of them at random (sorted)."""
+def _vote_rows(inl, rng, rows=DEFAULT_RELATIVE_POSE_OPTIONS.cheirality_rows):
+    """Rows of the cheirality vote: the inliers, at most ``rows`` of them at random (sorted)."""
     idx = np.flatnonzero(inl)
-    return idx if len(idx) <= CHEIRALITY_ROWS else np.sort(rng.choice(idx, CHEIRALITY_ROWS, replace=False))
+    return idx if len(idx) <= rows else np.sort(rng.choice(idx, rows, replace=False))
 
 
 def _failure(n, t0, message, degenerate=None, stop_reason="no_valid_model", **kw):
@@ -512,12 +542,13 @@ def recover_pose(E, pts1, pts2, K1, K2=None, mask=None):
 
 
 def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, max_iterations=10000,
-                   solver="5pt", scores=None, seed=None, **engine_kw) -> EssentialResult:
+                   solver="5pt", scores=None, seed=None, options=None, **engine_kw) -> EssentialResult:
     """Robust essential matrix (no pose refinement) from pixel correspondences; see the module docstring.
 
     pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1). Keyword options: ``threshold``
     pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping rule; ``solver`` "5pt" |
-    "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC sampling; ``seed``.
+    "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC sampling; ``seed``;
+    ``options`` a :class:`RelativePoseOptions` (its ``pretest_rows``, ``nonlinear_lo``; None = defaults).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
     sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
     min(100, N // 4) rows from N = 200), batch_size, max_nfa.
@@ -529,6 +560,7 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
     check_choice(solver, "solver", ("5pt", "8pt"))
     s = _check_scores(scores, len(p1))
     opts = _engine_options(confidence, max_iterations, s, engine_kw, "find_essential")
+    o = _check_options(options, RelativePoseOptions, DEFAULT_RELATIVE_POSE_OPTIONS)
     rng = make_rng(seed)
     n = len(p1)
     need = 5 if solver == "5pt" else 8
@@ -542,8 +574,8 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
     x2n = _normalise(p2, K2, "K2")
     data = np.ascontiguousarray(np.column_stack([x1n, x2n]))
     thr = threshold / _mean_focal(K1, K2)
-    opts.setdefault("pretest", _default_pretest(n))
-    res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if NONLINEAR_LO else None), thr, rng, opts)
+    opts.setdefault("pretest", _default_pretest(n, o.pretest_rows))
+    res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if o.nonlinear_lo else None), thr, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     E = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if E is not None:
@@ -555,14 +587,15 @@ def find_essential(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, 
 
 
 def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterations=10000, solver="7pt",
-                     scores=None, seed=None, **engine_kw) -> FundamentalResult:
+                     scores=None, seed=None, options=None, **engine_kw) -> FundamentalResult:
     """Robust fundamental matrix from pixel correspondences (x2^T F x1 = 0; Sampson threshold in pixels).
 
     Keyword options: ``threshold`` pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping
     rule; ``solver`` "7pt" (default; 1 or 3 candidates per sample) or "8pt"; ``scores`` (N,), higher is
     better, switch to PROSAC; ``seed``. F has unit Frobenius norm. LO refits and the final refit are
-    polished by Levenberg-Marquardt on the Sampson error (``F_NONLINEAR``). ``scoring="magsac"`` (an engine
+    polished by Levenberg-Marquardt on the Sampson error (:class:`FundamentalOptions`; ``options``). ``scoring="magsac"`` (an engine
     option) treats ``threshold`` as the largest plausible inlier residual (docs/thresholds.md).
+    ``options``: a :class:`FundamentalOptions` (None = the documented defaults).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
     sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
     min(100, N // 4) rows from N = 200), batch_size, max_nfa.
@@ -573,6 +606,7 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     check_choice(solver, "solver", ("7pt", "8pt"))
     s = _check_scores(scores, len(p1))
     opts = _engine_options(confidence, max_iterations, s, engine_kw, "find_fundamental")
+    o = _check_options(options, FundamentalOptions, DEFAULT_FUNDAMENTAL_OPTIONS)
     rng = make_rng(seed)
     n = len(p1)
     need = 7 if solver == "7pt" else 8
@@ -583,10 +617,11 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     from ransac.models.fundamental import FundamentalModel
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
-    near = None if opts.get("scoring", "msac") == "magsac" else F_LO_NEAR_BEST
-    res = _run_engine(data, FundamentalModel(solver, nonlinear=F_NONLINEAR, lo_near_best=near,
-                                                      lo_factors=F_LO_FACTORS if F_NONLINEAR else None,
-                                                      lo_final_iterations=F_LO_FINAL_ITERATIONS if F_NONLINEAR else None), threshold, rng, opts)
+    near = None if opts.get("scoring", "msac") == "magsac" else o.lo_near_best
+    model = FundamentalModel(solver, nonlinear=o.nonlinear, lo_near_best=near,
+                             lo_factors=o.lo_factors if o.nonlinear else None,
+                             lo_final_iterations=o.lo_final_iterations if o.nonlinear else None)
+    res = _run_engine(data, model, threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if F is not None:
@@ -598,7 +633,7 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
 
 
 def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, max_iterations=10000,
-                           solver="5pt", scores=None, refine=True, planar_check=True, seed=None,
+                           solver="5pt", scores=None, refine=True, planar_check=True, seed=None, options=None,
                            **engine_kw) -> RelativePoseResult:
     """Robust relative pose X2 = R @ X1 + t (|t| = 1) from pixel correspondences of two calibrated views.
 
@@ -612,7 +647,8 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     sampler, local_optimization, lo_max_inlier_ratio, refinement, pretest (default: a pretest on
     min(100, N // 4) rows from N = 200), batch_size, max_nfa.
     With ``refine`` the defaults of refinement (None: the final refinement above replaces it) and
-    lo_max_inlier_ratio (LO_MAX_INLIER_RATIO) differ from the engine's.
+    lo_max_inlier_ratio (``options.lo_max_inlier_ratio``) differ from the engine's. ``options``: a
+    :class:`RelativePoseOptions` (tuning with documented, measured defaults; None = the defaults).
     After RANSAC: refinement, cheirality (pose with most points in front), triangulation, and the
     degeneracy checks (no motion, pure rotation, planar scene) of :class:`RelativePoseResult`.
     """
@@ -628,6 +664,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     n = len(p1)
     s = _check_scores(scores, n)
     opts = _engine_options(confidence, max_iterations, s, engine_kw, "estimate_relative_pose")
+    o = _check_options(options, RelativePoseOptions, DEFAULT_RELATIVE_POSE_OPTIONS)
     rng = make_rng(seed)
     need = 5 if solver == "5pt" else 8
     if n < need:
@@ -645,17 +682,17 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     # no motion: most points did not move (measured in normalised units, so different K1, K2 are fine)
     flow = np.hypot(*(x2n - x1n).T)
     static = flow < thr
-    if static.mean() >= NO_MOTION_STATIC_FRACTION:
+    if static.mean() >= o.no_motion_static_fraction:
         return _failure(n, t0, f"no motion: {int(static.sum())} of {n} points moved less than "
                         f"{threshold:g} px", "no_motion", stop_reason="degenerate")
 
     data = np.ascontiguousarray(np.column_stack([x1n, x2n]))
-    opts.setdefault("pretest", _default_pretest(n))
+    opts.setdefault("pretest", _default_pretest(n, o.pretest_rows))
     if refine:  # the engine's final least-squares refit (and LO at high inlier ratios) is superseded below
         opts.setdefault("refinement", None)
-        opts.setdefault("lo_max_inlier_ratio", LO_MAX_INLIER_RATIO)
+        opts.setdefault("lo_max_inlier_ratio", o.lo_max_inlier_ratio)
     t_ransac = time.perf_counter()
-    res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if NONLINEAR_LO else None), thr, rng, opts)
+    res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if o.nonlinear_lo else None), thr, rng, opts)
     t_ransac = time.perf_counter() - t_ransac
     info = {"engine": dict(_res_get(res, "info", {}) or {}), "ransac_time_s": t_ransac,
             "threshold_normalised": thr}
@@ -673,17 +710,17 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     chosen = None  # (R, t) with the cheirality already settled
     if refine and len(idx) >= need:
         t_ref = time.perf_counter()
-        vote = _vote_rows(inl, rng)
+        vote = _vote_rows(inl, rng, o.cheirality_rows)
         R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
-        band = FRONT_BAND if inl.mean() >= FRONT_BAND_MIN_RATIO else 1.0
-        cost0, _ = _front_cost(R, t, x1n, x2n, band * thr)
-        R, t, cost1 = _polish_front(R, t, x1n, x2n, thr, band)
+        band = o.front_band if inl.mean() >= o.front_band_min_ratio else 1.0
+        cost0, _ = _front_cost(R, t, x1n, x2n, band * thr, o.front_min_parallax)
+        R, t, cost1 = _polish_front(R, t, x1n, x2n, thr, band, o)
         cost, rounds = cost1, 0
         # little parallax (small baseline, distant scene): the Sampson cost is flat along t and LM stops in a
         # local minimum near the RANSAC pose, so the search runs whatever the inlier ratio
-        low = _median_parallax(R, x1n, x2n, _vote_rows(inl, rng)) < SEARCH_LOW_PARALLAX * thr
+        low = _median_parallax(R, x1n, x2n, _vote_rows(inl, rng, o.cheirality_rows)) < o.search_low_parallax * thr
         cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng, band,
-                                           tier=SEARCH_LOW_PARALLAX_TIER if low else None)
+                                           tier=o.search_low_parallax_tier if low else None, o=o)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new
@@ -698,34 +735,34 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     # estimated on at most DEGENERACY_ROWS random inliers)
     idx = np.flatnonzero(inl)
     n_inl = len(idx)
-    sub = idx if n_inl <= DEGENERACY_ROWS else np.sort(rng.choice(idx, DEGENERACY_ROWS, replace=False))
-    thr_transfer = TRANSFER_THRESHOLD_FACTOR * thr
+    sub = idx if n_inl <= o.degeneracy_rows else np.sort(rng.choice(idx, o.degeneracy_rows, replace=False))
+    thr_transfer = o.transfer_threshold_factor * thr
     # pure rotation: one of E's two rotations is then the camera's, to within a degree or so (t absorbs the
     # rest), so it refitted by least squares to the bearings within PRECHECK_BAND times the band must explain
     # at least half of what the robust rotation fit has to; only then is that fit run
     m = max(len(sub), 1)
     b1, b2 = _bearings(x1n[sub]), _bearings(x2n[sub])
     x1s, x2s = np.ascontiguousarray(x1n[sub]), np.ascontiguousarray(x2n[sub])
-    near12 = _rotation_inliers(np.stack(decompose_essential(E)[:2]), x1s, x2s, PRECHECK_BAND * thr_transfer)
+    near12 = _rotation_inliers(np.stack(decompose_essential(E)[:2]), x1s, x2s, o.precheck_band * thr_transfer)
     near = near12[int(np.argmax(near12.sum(axis=1)))]
     rot_ratio = 0.0
     if near.sum() >= 2:
         R_ls = _proper_rotation(np.ascontiguousarray(b2[near].T @ b1[near]))[None]
         rot_ratio = float(_rotation_inliers(R_ls, x1s, x2s, thr_transfer)[0].sum() / m)
     R_rot = None
-    if rot_ratio >= PRECHECK_FRACTION * PURE_ROTATION_RATIO:
+    if rot_ratio >= o.precheck_fraction * o.pure_rotation_ratio:
         R_rot, rot_inl = _fit_rotation(x1s, x2s, thr_transfer, rng)
         rot_ratio = max(rot_ratio, rot_inl.sum() / m)
     h_ratio = 0.0
     if planar_check:
-        h_inl = _homography_support(p1[sub], p2[sub], TRANSFER_THRESHOLD_FACTOR * threshold, rng,
-                                    min_fraction=PRECHECK_FRACTION * PLANAR_RATIO)
+        h_inl = _homography_support(p1[sub], p2[sub], o.transfer_threshold_factor * threshold, rng,
+                                    min_fraction=o.precheck_fraction * o.planar_ratio)
         h_ratio = float(h_inl.sum() / max(len(sub), 1))
     info["rotation_ratio"] = float(rot_ratio)
     common = dict(num_iterations=int(res.num_iterations), stop_reason=res.stop_reason,
                   num_models=int(_res_get(res, "num_models", 0)), homography_ratio=max(h_ratio, float(rot_ratio)),
                   info=info)
-    if rot_ratio >= PURE_ROTATION_RATIO and R_rot is not None:
+    if rot_ratio >= o.pure_rotation_ratio and R_rot is not None:
         full = np.zeros(n, dtype=bool)
         # all points the rotation explains, not only the E inliers
         full[:] = _rotation_inliers(R_rot[None], x1n, x2n, thr_transfer)[0]
@@ -744,11 +781,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     if chosen is not None:
         R, t = chosen
     else:
-        vote = _vote_rows(inl, rng)
+        vote = _vote_rows(inl, rng, o.cheirality_rows)
         R, t, _ = choose_pose(E, x1n[vote], x2n[vote])
     X1, d1, d2 = triangulate(R, t, x1n[idx], x2n[idx])
     front = (d1 > 0) & (d2 > 0) & np.isfinite(d1) & np.isfinite(d2)
-    degenerate = "planar" if h_ratio >= PLANAR_RATIO else None
+    degenerate = "planar" if h_ratio >= o.planar_ratio else None
     from ransac.engine import loop_message
 
     msg = loop_message(res.stop_reason, int(res.num_iterations), opts["max_iterations"], opts["confidence"],

@@ -2,7 +2,9 @@
 """Same-run A/B of estimate_relative_pose settings on bench_two_view's problems, next to PoseLib / cv2.
 
 Each "mode" is a ';'-separated list of settings applied before our call and undone after it:
-``NAME=VALUE`` sets a constant of ransac.two_view, ``module:NAME=VALUE`` one of another module, and
+``NAME=VALUE`` sets a field of ransac.two_view.RelativePoseOptions (``front_band=1.0``; the upper-case
+names of the old module constants, ``FRONT_BAND=1.0``, still work), ``module:NAME=VALUE`` a constant of
+another module, and
 ``kw:NAME=VALUE`` passes a keyword to estimate_relative_pose; ``base`` is the code as it is. Every mode and
 yardstick sees the same problems (seed + 1000 k for trial k); times are process CPU ms (median), errors
 median (mean) rotation / translation-direction degrees, success = both < 5 deg.
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import importlib
 import sys
 import time
@@ -31,10 +34,13 @@ import ransac.two_view as tv  # noqa: E402
 
 
 def parse_mode(mode: str):
-    """[(module, name, value)] and the keyword dict of one mode string."""
+    """[(module, name, value)] and the keyword dict of one mode string (options fields go into
+    kw["options"], a RelativePoseOptions)."""
     sets, kw = [], {}
     if mode in ("", "base"):
         return sets, kw
+    fields = {f.name for f in dataclasses.fields(tv.RelativePoseOptions)}
+    changes = {}
     for item in mode.split(";"):
         key, value = item.split("=", 1)
         value = ast.literal_eval(value)
@@ -43,8 +49,12 @@ def parse_mode(mode: str):
         elif ":" in key:
             mod, name = key.split(":")
             sets.append((importlib.import_module(mod), name, value))
+        elif key.lower() in fields:
+            changes[key.lower()] = value
         else:
-            sets.append((tv, key, value))
+            raise SystemExit(f"RelativePoseOptions has no field {key.lower()}")
+    if changes:
+        kw["options"] = dataclasses.replace(tv.DEFAULT_RELATIVE_POSE_OPTIONS, **changes)
     for mod, name, _ in sets:
         if not hasattr(mod, name):
             raise SystemExit(f"{mod.__name__} has no setting {name}")

@@ -344,3 +344,27 @@ def test_find_fundamental_recovers_F(solver):
 def test_find_fundamental_too_few_points_is_reported():
     r = find_fundamental(_P[:6], _P[:6] + 1.0)
     assert not r.success and r.degenerate == "too_few_points"
+
+
+def test_options_dataclasses_default_to_the_keyword_api_and_change_only_what_they_name():
+    import dataclasses
+
+    from ransac import FundamentalOptions, RelativePoseOptions
+    from ransac.two_view import DEFAULT_RELATIVE_POSE_OPTIONS
+
+    s = make_scene(21, n=300, outlier_ratio=0.3)
+    a = estimate_relative_pose(s["p1"], s["p2"], K, seed=0)
+    b = estimate_relative_pose(s["p1"], s["p2"], K, seed=0, options=RelativePoseOptions())
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.t, b.t) and np.array_equal(a.inliers, b.inliers)
+    c = estimate_relative_pose(s["p1"], s["p2"], K, seed=0,
+                               options=dataclasses.replace(DEFAULT_RELATIVE_POSE_OPTIONS, no_motion_static_fraction=0.0))
+    assert not c.success and c.degenerate == "no_motion"
+    f0 = find_fundamental(s["p1"], s["p2"], seed=0)
+    f1 = find_fundamental(s["p1"], s["p2"], seed=0, options=FundamentalOptions())
+    assert np.array_equal(f0.F, f1.F)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        DEFAULT_RELATIVE_POSE_OPTIONS.front_band = 1.0
+    with pytest.raises(ValueError, match="options must be a RelativePoseOptions"):
+        estimate_relative_pose(s["p1"], s["p2"], K, options={"front_band": 1.0})
+    with pytest.raises(ValueError, match="options must be a FundamentalOptions"):
+        find_fundamental(s["p1"], s["p2"], options=RelativePoseOptions())
