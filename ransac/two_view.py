@@ -113,6 +113,12 @@ class FundamentalOptions:
     #: their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error and
     #: left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
     nonlinear: bool = True
+    #: ... with a Cauchy loss of scale (this x threshold) in that LM rather than least squares: the rows a refit
+    #: gets reach to the threshold (LO: 3x), and at full weight the outliers near it pulled F; measured mean F1
+    #: (seeds 0-2) at 1 / 1.5 / 2 / 3 / 4.5 / 6 px, least squares -> 0.5: 0.9611 / 0.9748 / 0.9787 / 0.9832 /
+    #: 0.9805 / 0.9797 -> 0.9606 / 0.9746 / 0.9808 / 0.9844 / 0.9818 / 0.9804 (1.0: 0.9611 / 0.9745 / 0.9801 /
+    #: 0.9841 / 0.9812 / 0.9799). None: least squares
+    nonlinear_loss_scale: float | None = 0.5
     #: (MSAC / RANSAC scoring) a batch without a new best still has its best candidate locally optimised when
     #: its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF scenes the
     #: search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured mean
@@ -618,7 +624,8 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
     near = None if opts.get("scoring", "msac") == "magsac" else o.lo_near_best
-    model = FundamentalModel(solver, nonlinear=o.nonlinear, lo_near_best=near,
+    scale = None if o.nonlinear_loss_scale is None else o.nonlinear_loss_scale * threshold
+    model = FundamentalModel(solver, nonlinear=o.nonlinear, lo_near_best=near, nonlinear_scale=scale,
                              lo_factors=o.lo_factors if o.nonlinear else None,
                              lo_final_iterations=o.lo_final_iterations if o.nonlinear else None)
     res = _run_engine(data, model, threshold, rng, opts)

@@ -28,7 +28,7 @@ class FundamentalModel(PointPairRows):
 
     def __init__(self, solver: str = "7pt", nonlinear: bool = False, nonlinear_iterations: int = 10,
                  lo_factors: tuple | None = None, lo_final_iterations: int | None = None,
-                 lo_near_best: float | None = None):
+                 lo_near_best: float | None = None, nonlinear_scale: float | None = None):
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(map(repr, _SOLVERS))}; got {solver!r}")
         self.solver = solver
@@ -36,6 +36,8 @@ class FundamentalModel(PointPairRows):
         # fit(): the linear eight-point F, then (nonlinear=True) LM on the Sampson error of the given rows
         self.nonlinear = bool(nonlinear)
         self.nonlinear_iterations = int(nonlinear_iterations)
+        # ... with a Cauchy loss of this scale (pixels) instead of least squares, when given
+        self.nonlinear_scale = None if nonlinear_scale is None else float(nonlinear_scale)
         if lo_factors is not None:
             self.lo_factors = tuple(lo_factors)
         if lo_final_iterations is not None:
@@ -65,7 +67,8 @@ class FundamentalModel(PointPairRows):
             return eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
         from ransac.solvers.fundamental_lm import fit_fundamental
 
-        return fit_fundamental(data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations)
+        return fit_fundamental(data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations,
+                               self.nonlinear_scale)
 
     def residuals(self, models: np.ndarray, data: np.ndarray) -> np.ndarray:
         x1, x2 = self._xy(data)

@@ -52,7 +52,7 @@ def _compose(U, s, V):
 
 
 @nb.njit(cache=True, nogil=True)
-def _cost(F, u1, v1, u2, v2, w):
+def _cost(F, u1, v1, u2, v2, w, s2):
     acc = 0.0
     for i in range(u1.shape[0]):
         a0 = F[0, 0] * u1[i] + F[0, 1] * v1[i] + F[0, 2]
@@ -63,12 +63,13 @@ def _cost(F, u1, v1, u2, v2, w):
         e = u2[i] * a0 + v2[i] * a1 + a2
         d = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
         if d > 0.0:
-            acc += w[i] * e * e / d
+            r2 = e * e / d
+            acc += w[i] * (r2 if s2 <= 0.0 else s2 * np.log1p(r2 / s2))
     return acc
 
 
 @nb.njit(cache=True, nogil=True)
-def _lm(F0, u1, v1, u2, v2, w, max_iterations):
+def _lm(F0, u1, v1, u2, v2, w, max_iterations, s2):
     """LM on (U, s, V); returns (F, initial cost, final cost, iterations)."""
     U0, S0, Vt0 = np.linalg.svd(F0)
     U = U0.copy()
@@ -79,7 +80,7 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
         V = -V
     s = S0[1] / S0[0] if S0[0] > 0 else 0.0
     F = _compose(U, s, V)
-    c0 = _cost(F, u1, v1, u2, v2, w)
+    c0 = _cost(F, u1, v1, u2, v2, w, s2)
     cost = c0
     lam = 1e-4
     n = u1.shape[0]
@@ -144,7 +145,7 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
                 for q in range(9):
                     acc += g[q] * G[q, p]
                 J[p] = acc
-            wi = w[i]
+            wi = w[i] if s2 <= 0.0 else w[i] / (1.0 + r * r / s2)
             for p in range(7):
                 Jtr[p] += wi * J[p] * r
                 for m in range(p, 7):
@@ -163,7 +164,7 @@ def _lm(F0, u1, v1, u2, v2, w, max_iterations):
             Vn = V @ _exp(dx[3:6])
             sn = abs(s + dx[6])
             Fn = _compose(Un, sn, Vn)
-            cn = _cost(Fn, u1, v1, u2, v2, w)
+            cn = _cost(Fn, u1, v1, u2, v2, w, s2)
             if cn < cost:
                 rel = (cost - cn) / max(cost, 1e-300)
                 U, V, s, F, cost = Un, Vn, sn, Fn, cn
@@ -233,16 +234,17 @@ def refine_fundamental(F, x1, x2, weights=None, max_iterations: int = 10):
     Ti2 = np.array([[1.0 / s, 0.0, c2x], [0.0, 1.0 / s, c2y], [0.0, 0.0, 1.0]])
     Fn = Ti2.T @ F @ Ti1
     Fn = Fn / np.linalg.norm(Fn)
-    Fr, c0, c1, it = _lm(np.ascontiguousarray(Fn), u1, v1, u2, v2, w, int(max_iterations))
+    Fr, c0, c1, it = _lm(np.ascontiguousarray(Fn), u1, v1, u2, v2, w, int(max_iterations), 0.0)
     Fp = T2.T @ Fr @ T1
     return Fp / np.linalg.norm(Fp), c0 / s**2, c1 / s**2, int(it)
 
 
-def fit_fundamental(x1, x2, weights=None, max_iterations: int = 10):
+def fit_fundamental(x1, x2, weights=None, max_iterations: int = 10, scale: float | None = None):
     """Non-minimal F from N >= 8 pixel correspondences: weighted linear eight-point (in the common-scale
-    normalisation above), rank 2 by SVD, then LM on the weighted Sampson error. F (3, 3), unit Frobenius
-    norm, or None when the linear system is degenerate (fewer than 8 rows with positive weight, or a
-    non-unique null space)."""
+    normalisation above), rank 2 by SVD, then LM on the weighted Sampson error -- least squares, or with
+    ``scale`` (pixels) the Cauchy loss sum w s^2 log(1 + r^2 / s^2) (IRLS weights 1 / (1 + r^2 / s^2) in the
+    normal equations). F (3, 3), unit Frobenius norm, or None when the linear system is degenerate (fewer
+    than 8 rows with positive weight, or a non-unique null space)."""
     from ransac.models.essential import _epipolar_normal_matrix
 
     x1 = np.ascontiguousarray(x1, dtype=np.float64)
@@ -257,7 +259,8 @@ def fit_fundamental(x1, x2, weights=None, max_iterations: int = 10):
         return None
     U, S, Vt = np.linalg.svd(V[:, 0].reshape(3, 3))
     Fn = U @ np.diag([S[0], S[1], 0.0]) @ Vt
-    Fr, _, _, _ = _lm(np.ascontiguousarray(Fn / np.linalg.norm(Fn)), u1, v1, u2, v2, w, int(max_iterations))
+    s2 = 0.0 if scale is None else float(scale * s) ** 2
+    Fr, _, _, _ = _lm(np.ascontiguousarray(Fn / np.linalg.norm(Fn)), u1, v1, u2, v2, w, int(max_iterations), s2)
     Fp = T2.T @ Fr @ T1
     n = np.linalg.norm(Fp)
     return Fp / n if np.isfinite(n) and n > 0 else None
