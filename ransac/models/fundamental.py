@@ -26,11 +26,25 @@ class FundamentalModel(PointPairRows):
     #: coordinates per point of a data row (the significance test's background, ransac.significance)
     point_dim = 2
 
-    def __init__(self, solver: str = "7pt"):
+    def __init__(self, solver: str = "7pt", nonlinear: bool = False, nonlinear_iterations: int = 10,
+                 lo_factors: tuple | None = None, lo_final_iterations: int | None = None,
+                 lo_near_best: float | None = None, nonlinear_scale: float | None = None):
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(map(repr, _SOLVERS))}; got {solver!r}")
         self.solver = solver
         self.sample_size = 7 if solver == "7pt" else 8
+        # fit(): the linear eight-point F, then (nonlinear=True) LM on the Sampson error of the given rows
+        self.nonlinear = bool(nonlinear)
+        self.nonlinear_iterations = int(nonlinear_iterations)
+        # ... with a Cauchy loss of this scale (pixels) instead of least squares, when given
+        self.nonlinear_scale = None if nonlinear_scale is None else float(nonlinear_scale)
+        if lo_factors is not None:
+            self.lo_factors = tuple(lo_factors)
+        if lo_final_iterations is not None:
+            self.lo_final_iterations = int(lo_final_iterations)
+        # the engine also locally optimises a batch's best candidate within (1 + this) of the best cost
+        # (ransac.engine.LO_NEAR_MAX_RUNS)
+        self.lo_near_best = None if lo_near_best is None else float(lo_near_best)
 
     def minimal_fit(self, data: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x1, x2 = self._xy(data)
@@ -49,7 +63,12 @@ class FundamentalModel(PointPairRows):
         data = np.asarray(data, dtype=np.float64)
         if len(data) < 8:
             return None
-        return eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
+        if not self.nonlinear:
+            return eight_point_fundamental(data[:, 0:2], data[:, 2:4], weights)
+        from ransac.solvers.fundamental_lm import fit_fundamental
+
+        return fit_fundamental(data[:, 0:2], data[:, 2:4], weights, self.nonlinear_iterations,
+                               self.nonlinear_scale)
 
     def residuals(self, models: np.ndarray, data: np.ndarray) -> np.ndarray:
         x1, x2 = self._xy(data)
@@ -60,3 +79,13 @@ class FundamentalModel(PointPairRows):
         x1, x2 = self._xy(data)
         models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
         return sampson_score_kernel(models, x1, x2, float(threshold), scoring == "msac")
+
+    #: MAGSAC++ (scoring="magsac", ransac.magsac): the Sampson distance is a residual in R^4
+    magsac_dof = 4
+
+    def magsac_score(self, models: np.ndarray, data: np.ndarray, threshold: float):
+        from ransac.magsac import SIGMA_QUANTILE, sampson_magsac_kernel
+
+        x1, x2 = self._xy(data)
+        models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
+        return sampson_magsac_kernel(models, x1, x2, float(threshold), 4, SIGMA_QUANTILE[4])
