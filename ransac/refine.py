@@ -144,19 +144,12 @@ def refine(model, data: np.ndarray, params: np.ndarray, threshold: float, method
         from ransac.magsac import magsac_weights, model_dof
 
         dof = model_dof(model)
-        for _ in range(MAGSAC_ITERATIONS):
+
+        def weights(r):
             w = magsac_weights(r, threshold, dof)
             use = np.flatnonzero(w > 0)
-            p = _safe_fit(model, data.take(use, axis=0), w[use])
-            fits += 1
-            if p is None:
-                break
-            c, n, r_new = _evaluate(model, p, data, threshold, scoring)
-            if c <= best.cost:
-                best, best_r = Refined(p, c, n, True), r_new
-            if np.allclose(r_new, r, rtol=1e-9, atol=1e-12 * threshold):
-                break
-            r = r_new
+            return use, w[use]
+        best, best_r, fits = _reweighted(model, data, threshold, scoring, r, weights, MAGSAC_ITERATIONS, best, best_r)
     elif method == "ls":
         prev = fit_mask
         for _ in range(LS_MAX_ITERATIONS):
@@ -173,23 +166,35 @@ def refine(model, data: np.ndarray, params: np.ndarray, threshold: float, method
                 best, best_r = Refined(p, c, n, True), r
     else:
         wfun = WEIGHT_FUNCTIONS[method]
-        for _ in range(IRLS_MAX_ITERATIONS):
-            use = r <= IRLS_SUPPORT * threshold
+
+        def weights(r):
+            use = np.flatnonzero(r <= IRLS_SUPPORT * threshold)
             w = wfun(r[use] / threshold)
             keep = w > 0
-            p = _safe_fit(model, _rows(data, use)[keep], w[keep])
-            fits += 1
-            if p is None:
-                break
-            c, n, r_new = _evaluate(model, p, data, threshold, scoring)
-            if c <= best.cost:
-                best, best_r = Refined(p, c, n, True), r_new
-            if np.allclose(r_new, r, rtol=1e-9, atol=1e-12 * threshold):
-                break
-            r = r_new
+            return use[keep], w[keep]
+        best, best_r, fits = _reweighted(model, data, threshold, scoring, r, weights, IRLS_MAX_ITERATIONS, best, best_r)
     best.fits = fits
     best.info = {"method": method, "fits": fits, "residuals": best_r}
     return best
+
+
+def _reweighted(model, data, threshold, scoring, r, weights, iterations, best, best_r):
+    """Iteratively reweighted fits: ``weights(r)`` gives (rows, their weights) from the residuals of the
+    last fit; stops when the residuals stop changing. Returns (best refinement, its residuals, fits)."""
+    fits = 0
+    for _ in range(iterations):
+        use, w = weights(r)
+        p = _safe_fit(model, data.take(use, axis=0), w)
+        fits += 1
+        if p is None:
+            break
+        c, n, r_new = _evaluate(model, p, data, threshold, scoring)
+        if c <= best.cost:
+            best, best_r = Refined(p, c, n, True), r_new
+        if np.allclose(r_new, r, rtol=1e-9, atol=1e-12 * threshold):
+            break
+        r = r_new
+    return best, best_r, fits
 
 
 def local_optimize(model, data: np.ndarray, params: np.ndarray, threshold: float, scoring: str,
