@@ -41,3 +41,52 @@ def ensure_consistent_cache() -> bool:
         return removed
     except OSError:  # read-only install: numba then caches elsewhere; nothing we can do here
         return False
+
+
+_NOTICE = ("compiling numba kernels (first use after an install or a source change, about 1-2 minutes; "
+           "cached in the package's __pycache__ afterwards)")
+_announced = False
+
+
+def announce_slow_compiles(after_s: float = 1.0):
+    """Log ``_NOTICE`` once per process at INFO on the ``ransac`` logger when a numba compilation (or cache
+    load) of any kernel takes longer than ``after_s``: a cold cache, so the call will take long. Returns
+    the listener (for ``numba.core.event.unregister("numba:compile", ...)``), None when numba's event API
+    is missing. Never raises."""
+    try:
+        import logging
+        import threading
+
+        from numba.core import event
+    except Exception:
+        return None
+    log = logging.getLogger("ransac")
+    state = {"depth": 0, "timer": None}
+
+    def fire():
+        global _announced
+        if not _announced:
+            _announced = True
+            log.info(_NOTICE)
+
+    class _Listener(event.Listener):
+        def on_start(self, ev):
+            state["depth"] += 1
+            if state["depth"] == 1 and not _announced:
+                t = threading.Timer(after_s, fire)
+                t.daemon = True
+                state["timer"] = t
+                t.start()
+
+        def on_end(self, ev):
+            state["depth"] = max(0, state["depth"] - 1)
+            if state["depth"] == 0 and state["timer"] is not None:
+                state["timer"].cancel()
+                state["timer"] = None
+
+    listener = _Listener()
+    try:
+        event.register("numba:compile", listener)
+    except Exception:
+        return None
+    return listener
