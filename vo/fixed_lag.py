@@ -4,7 +4,7 @@ A held frame's pose is kept relative to its keyframe (``T_kf_cur``) and, once th
 relative to that one too (``T_next_cur``), with its place ``w`` in [0, 1] between the two (by position
 along the span, by frame index when the span does not move). Its pose is always computed from the
 keyframes' current poses, so a bundle adjustment that moves or stretches the span moves the frame along;
-it is handed out (:meth:`HeldFrames.release`) once both keyframes are below the lowest id the backend may
+it is handed out (:meth:`FixedLag.release`) once both keyframes are below the lowest id the backend may
 still move. Poses are 4x4 ``T_world_cam``.
 """
 from __future__ import annotations
@@ -54,7 +54,7 @@ class Held:
         return out
 
 
-class HeldFrames:
+class FixedLag:
     """The frames not final yet, oldest first (module docstring)."""
 
     def __init__(self):

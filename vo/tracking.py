@@ -26,7 +26,7 @@ import numpy as np
 
 from vo.backend import BundleOptions, BundleScheduler, LocalBundleAdjuster, gauge_size
 from vo.frontend import Frontend, Matches, make_frontend
-from vo.fixed_lag import HeldFrames
+from vo.fixed_lag import FixedLag
 from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
@@ -142,7 +142,7 @@ class WindowedVO:
         self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
         self._last_baseline = 1.0
         self._kf_depth = None
-        self._held = HeldFrames()  # frames not yet final, in order (vo.fixed_lag)
+        self._held = FixedLag()  # frames not yet final, in order (vo.fixed_lag)
         self.scheduler = BundleScheduler(self.backend)
 
     def backend_stats(self) -> dict:
