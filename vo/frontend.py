@@ -29,7 +29,7 @@ import numpy as np
 
 from vo.patch_align import PatchAligner, Templates
 
-FRONTENDS = ("klt", "orb")
+FRONTENDS = ("klt", "orb", "auto")
 
 
 @dataclass
@@ -214,6 +214,7 @@ class KLTFrontend(Frontend):
         self._ref = np.zeros((0, 2))  # undistorted pixels in the keyframe (NaN: not in the keyframe)
         self._scores = np.zeros(0)
         self._cur_und = np.zeros((0, 2))
+        self._vel = np.zeros((0, 2), dtype=np.float32)  # last image-to-image displacement (NaN: new track)
         self._tpl = self.aligner.empty() if self.aligner is not None else None  # their templates
 
     def _float(self, image: np.ndarray) -> np.ndarray:
@@ -259,10 +260,41 @@ class KLTFrontend(Frontend):
         self._cur_und = np.concatenate([self._cur_und, und])
         self._ref = np.concatenate([self._ref, und if with_ref else np.full_like(und, np.nan)])
         self._scores = np.concatenate([self._scores, np.zeros(new.shape[0])])
+        self._vel = np.concatenate([self._vel, np.full((new.shape[0], 2), np.nan, dtype=np.float32)])
         if self.aligner is not None:
             self._tpl = Templates.concat(self._tpl, self.aligner.extract(self._float(image), new))
 
     # -- tracking ------------------------------------------------------------------------------------
+    def _lk(self, prev: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray | None = None,
+            max_level: int | None = None):
+        """Pyramidal LK of raw pixels ``p0`` (N, 2) prev -> image with the forward-backward check.
+
+        ``guess`` (N, 2): initial positions in ``image`` (motion prediction); returns (p1, fb error, ok)."""
+        params = dict(self.lk_params)
+        if max_level is not None:
+            params["maxLevel"] = int(max_level)
+        p0 = np.ascontiguousarray(p0, dtype=np.float32).reshape(-1, 1, 2)
+        if guess is None:
+            p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **params)
+        else:
+            p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, np.ascontiguousarray(guess, dtype=np.float32)
+                                                 .reshape(-1, 1, 2), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **params)
+        # backward pass starts from the original positions: a correct track converges at full resolution
+        # (no pyramid: half the cost of a two-level backward pass, same tracks kept)
+        params["maxLevel"] = min(self.fb_max_level, params["maxLevel"])
+        pb, st2, _ = cv2.calcOpticalFlowPyrLK(image, prev, p1, p0.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+                                              **params)
+        p1 = p1.reshape(-1, 2)
+        fb = np.linalg.norm(pb.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
+        w, h = self.image_size
+        ok = ((st.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold) & np.isfinite(p1).all(axis=1)
+              & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1))
+        return p1, fb, ok
+
+    def _rescue(self, prev: np.ndarray, image: np.ndarray, p0: np.ndarray, p1: np.ndarray, fb: np.ndarray,
+                ok: np.ndarray) -> None:
+        """Tracks lost by plain LK again, from motion-predicted positions; updates p1, fb, ok in place."""
+
     def track(self, image: np.ndarray) -> Matches:
         """Track the alive features into ``image``; matches keyframe -> ``image``."""
         prev = self._prev_img
@@ -270,19 +302,9 @@ class KLTFrontend(Frontend):
         if prev is None or self._pts.shape[0] == 0:
             self._clear_tracks()
             return Matches.empty()
-        p0 = np.ascontiguousarray(self._pts.reshape(-1, 1, 2))
-        p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **self.lk_params)
-        # backward pass starts from the original positions: a correct track converges at full resolution
-        # (no pyramid: half the cost of a two-level backward pass, same tracks kept)
-        params = dict(self.lk_params)
-        params["maxLevel"] = min(self.fb_max_level, params["maxLevel"])
-        pb, st2, _ = cv2.calcOpticalFlowPyrLK(image, prev, p1, p0.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-                                              **params)
-        p1 = p1.reshape(-1, 2)
-        fb = np.linalg.norm(pb.reshape(-1, 2) - self._pts, axis=1)
-        w, h = self.image_size
-        ok = ((st.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold) & np.isfinite(p1).all(axis=1)
-              & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1))
+        p0 = self._pts
+        p1, fb, ok = self._lk(prev, image, p0)
+        self._rescue(prev, image, p0, p1, fb, ok)
         if self.aligner is not None:
             tpl = self._tpl.take(ok)
             c, A, _, good = self.aligner.align(self._float(image), tpl, p1[ok])
@@ -295,6 +317,7 @@ class KLTFrontend(Frontend):
             if fresh.any():
                 tpl.put(fresh, self.aligner.extract(self._float(image), p1[ok][fresh]))
             self._tpl = tpl
+        self._vel = (p1[ok] - p0[ok]).astype(np.float32)
         self._pts = p1[ok].astype(np.float32)
         self._ids = self._ids[ok]
         self._ref = self._ref[ok]
@@ -313,7 +336,7 @@ class KLTFrontend(Frontend):
             if keep.shape[0] == int(has_ref.sum()):
                 mask[np.flatnonzero(has_ref)[~keep]] = False
             self._pts, self._ids = self._pts[mask], self._ids[mask]
-            self._cur_und, self._scores = self._cur_und[mask], self._scores[mask]
+            self._cur_und, self._scores, self._vel = self._cur_und[mask], self._scores[mask], self._vel[mask]
             if self._tpl is not None:
                 self._tpl = self._tpl.take(mask)
         self._ref = self._cur_und.copy()
@@ -327,6 +350,50 @@ class KLTFrontend(Frontend):
 
     def current_keypoints(self) -> np.ndarray:
         return self._cur_und.copy()
+
+
+class AutoFrontend(KLTFrontend):
+    """KLT that keeps tracking through fast motion: plain KLT while most tracks survive; when fewer than
+    ``rescue_below`` of them do, the lost ones are tracked again from motion-predicted positions (the
+    median displacement of their ``neighbours`` nearest surviving tracks, then their own last displacement)
+    over ``rescue_level`` pyramid levels, and kept if they pass the same checks.
+    """
+
+    name = "auto"
+
+    def __init__(self, K, image_size, dist=None, *, rescue_below: float = 0.6, rescue_level: int = 5,
+                 neighbours: int = 8, **options):
+        super().__init__(K, image_size, dist, **options)
+        self.rescue_below = float(rescue_below)
+        self.rescue_level = int(rescue_level)
+        self.neighbours = int(neighbours)
+        self.rescued = 0  # tracks rescued in the last image
+
+    def _rescue(self, prev, image, p0, p1, fb, ok) -> None:
+        self.rescued = 0
+        n = p0.shape[0]
+        if n < 20 or ok.sum() >= self.rescue_below * n:
+            return
+        guesses = []
+        if ok.sum() >= 3:
+            from scipy.spatial import cKDTree
+
+            flow = p1[ok] - p0[ok]
+            k = min(self.neighbours, int(ok.sum()))
+            _, nn = cKDTree(p0[ok]).query(p0, k=k)
+            guesses.append(p0 + np.median(flow[nn.reshape(n, k)], axis=1))
+        guesses.append(p0 + self._vel)  # NaN for new tracks: left lost
+        guesses.append(None)
+        for g in guesses:
+            lost = np.flatnonzero(~ok)
+            if g is not None:
+                lost = lost[np.isfinite(g[lost]).all(axis=1)]
+            if lost.size == 0:
+                continue
+            q1, qfb, qok = self._lk(prev, image, p0[lost], None if g is None else g[lost], self.rescue_level)
+            idx = lost[qok]
+            p1[idx], fb[idx], ok[idx] = q1[qok], qfb[qok], True
+            self.rescued += int(idx.size)
 
 
 class ORBFrontend(Frontend):
@@ -413,6 +480,8 @@ def make_frontend(name: str, K, image_size, dist=None, **options) -> Frontend:
     """Front end by name: ``"klt"`` (default) or ``"orb"``; ``options`` go to its constructor."""
     if name == "klt":
         return KLTFrontend(K, image_size, dist, **options)
+    if name == "auto":
+        return AutoFrontend(K, image_size, dist, **options)
     if name == "orb":
         return ORBFrontend(K, image_size, dist, **options)
     raise ValueError(f"frontend must be one of {FRONTENDS}, got {name!r}")

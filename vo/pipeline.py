@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo.frontend import Frontend, Matches, make_frontend
+from vo.frontend import FRONTENDS, Frontend, Matches, make_frontend
 from vo.height import spread
 from vo.scale import SCALE_MODES, TrackMapScale, depth_scale, gt_step_scale
 
@@ -111,8 +111,8 @@ class VOConfig:
     window: object = None
 
     def validate(self) -> None:
-        if self.frontend not in ("klt", "orb"):
-            raise ValueError(f"frontend must be 'klt' or 'orb', got {self.frontend!r}")
+        if self.frontend not in FRONTENDS:
+            raise ValueError(f"frontend must be one of {FRONTENDS}, got {self.frontend!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.scale not in SCALE_MODES:
@@ -270,7 +270,7 @@ def warm_up(cfg: VOConfig) -> float:
                 estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, rng)
             except Exception as exc:  # the real run will report problems frame by frame
                 log.warning("estimator warm-up failed: %s", exc)
-    if cfg.frontend == "klt" and cfg.frontend_options.get("align", True):
+    if cfg.frontend in ("klt", "auto") and cfg.frontend_options.get("align", True):
         from vo.patch_align import PatchAligner
 
         img = rng.uniform(0, 255, (64, 64)).astype(np.float32)
