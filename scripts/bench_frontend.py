@@ -43,6 +43,24 @@ def run_one(seq, frontend: str, scale: str, estimator: str, stride: int, seed: i
     return {"ate": ate, "frames": m["frames"], "failed": m["counts"]["failed"], "fps": [m["fps"]]}
 
 
+def frontend_ms(seq, fronts, repeat: int) -> dict:
+    """CPU ms per frame of each front end alone (track, then accept every 3rd frame, skip the others) over the
+    whole sequence at stride 1: the least of ``repeat`` interleaved passes (images decoded once, beforehand)."""
+    from vo.frontend import make_frontend
+
+    images = [seq.load_image(i) for i in range(len(seq))]
+    best = {f: float("inf") for f in fronts}
+    for _ in range(max(repeat, 1)):
+        for f in fronts:
+            fe = make_frontend(f, seq.K, seq.image_size, seq.dist)
+            c0 = time.process_time()
+            for i, img in enumerate(images):
+                fe.track(img)
+                fe.accept(None) if i % 3 == 0 else fe.skip()
+            best[f] = min(best[f], 1e3 * (time.process_time() - c0) / len(images))
+    return best
+
+
 def fmt(x, spec=".4f"):
     return "-" if x is None else format(x, spec)
 
@@ -63,12 +81,14 @@ def main(argv=None) -> int:
     default = args.default or VOConfig().frontend
     fronts = [f.strip() for f in (args.frontends or ",".join(dict.fromkeys(["klt", "orb", default]))).split(",")]
     rows = []
+    fe_ms = {}
     for name in [s.strip() for s in args.sequences.split(",") if s.strip()]:
         path = KITTI if name == "kitti" else synthetic_sequence(name, None, args.seed)
         seq = vo.io.open_sequence(path)
         strides = [int(s) for s in args.strides.split(",")] if args.strides else STRIDES.get(name, (1,))
         for f in fronts:
             warm_up(VOConfig(frontend=f))
+        fe_ms[name] = frontend_ms(seq, fronts, 2 * args.repeat + 1)
         for stride in strides:
             runs = [("opencv", "klt", "gt")] + [("ours", f, sc) for f in fronts for sc in ("gt", "triangulation")]
             got = {}
@@ -93,6 +113,11 @@ def main(argv=None) -> int:
     for r in rows:
         print(f"{r['sequence']:9s} {r['stride']:6d} {r['pipeline']:8s} {r['frontend']:9s} {r['scale']:13s} "
               f"{r['frames']:6d} {fmt(r['ate']):>8s} {r['failed']:6d} {max(r['fps']):6.1f}")
+    print()
+    for name, ms in fe_ms.items():
+        print(f"front end alone, {name} stride 1, CPU ms per frame (least of {2 * args.repeat + 1} interleaved): "
+              + ", ".join(f"{f} {v:.2f}" for f, v in ms.items())
+              + (f"; klt/{default} speed ratio {ms['klt'] / ms[default]:.3f}" if "klt" in ms and default in ms else ""))
     print()
     print(f"goals for the default front end ({default}):")
     for key in dict.fromkeys((r["sequence"], r["stride"]) for r in rows):
