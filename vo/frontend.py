@@ -1,8 +1,11 @@
 """Feature front ends: matched pixel pairs between the current keyframe and the newest image.
 
-Two front ends share one interface (:class:`Frontend`):
+Three front ends share one interface (:class:`Frontend`):
 
-- ``"klt"`` (default): FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
+- ``"auto"`` (default): ``"klt"`` that keeps its tracks through fast motion (:class:`AutoFrontend`): when
+  most tracks are lost between two images, those are tracked again from motion-predicted positions
+  (their neighbours' flow, their own last flow) over more pyramid levels; on ordinary input it is ``"klt"``;
+- ``"klt"``: FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
   pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain; each track
   is then re-aligned to the patch it was detected on (:mod:`vo.patch_align`, ``align=False`` turns it off),
   which removes LK's frame-to-frame drift (which a bundle adjustment over long tracks would fit) and drops
@@ -29,7 +32,7 @@ import numpy as np
 
 from vo.patch_align import PatchAligner, Templates
 
-FRONTENDS = ("klt", "orb", "auto")
+FRONTENDS = ("auto", "klt", "orb")
 
 
 @dataclass
@@ -353,47 +356,57 @@ class KLTFrontend(Frontend):
 
 
 class AutoFrontend(KLTFrontend):
-    """KLT that keeps tracking through fast motion: plain KLT while most tracks survive; when fewer than
-    ``rescue_below`` of them do, the lost ones are tracked again from motion-predicted positions (the
-    median displacement of their ``neighbours`` nearest surviving tracks, then their own last displacement)
-    over ``rescue_level`` pyramid levels, and kept if they pass the same checks.
+    """KLT that keeps tracking through fast motion.
+
+    Plain KLT while at least ``rescue_below`` of the tracks survive an image. Otherwise each lost track is
+    tracked again over ``rescue_level`` pyramid levels from a predicted position: the median flow of its
+    ``neighbours`` nearest surviving tracks (twice: the second time with the first pass's rescues among
+    them), then its own last flow; only where the prediction moves it at least ``min_flow`` px (nearer,
+    plain LK has already searched), and kept if it passes the same checks (forward-backward, alignment).
+    With fewer than 3 survivors the lost tracks are searched once from where they were.
     """
 
     name = "auto"
 
     def __init__(self, K, image_size, dist=None, *, rescue_below: float = 0.6, rescue_level: int = 5,
-                 neighbours: int = 8, **options):
+                 neighbours: int = 8, min_flow: float = 8.0, **options):
         super().__init__(K, image_size, dist, **options)
         self.rescue_below = float(rescue_below)
         self.rescue_level = int(rescue_level)
         self.neighbours = int(neighbours)
+        self.min_flow = float(min_flow)
         self.rescued = 0  # tracks rescued in the last image
+
+    def _neighbour_flow(self, p0: np.ndarray, p1: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """(N, 2) median flow of each lost track's nearest surviving tracks (NaN for the survivors)."""
+        from scipy.spatial import cKDTree
+
+        lost = ~ok
+        k = min(self.neighbours, int(ok.sum()))
+        _, nn = cKDTree(p0[ok]).query(p0[lost], k=k)
+        flow = np.full(p0.shape, np.nan, dtype=np.float32)
+        flow[lost] = np.median((p1[ok] - p0[ok])[nn.reshape(-1, k)], axis=1)
+        return flow
 
     def _rescue(self, prev, image, p0, p1, fb, ok) -> None:
         self.rescued = 0
         n = p0.shape[0]
         if n < 20 or ok.sum() >= self.rescue_below * n:
             return
-        guesses = []
-        if ok.sum() >= 3:
-            from scipy.spatial import cKDTree
-
-            flow = p1[ok] - p0[ok]
-            k = min(self.neighbours, int(ok.sum()))
-            _, nn = cKDTree(p0[ok]).query(p0, k=k)
-            guesses.append(p0 + np.median(flow[nn.reshape(n, k)], axis=1))
-        guesses.append(p0 + self._vel)  # NaN for new tracks: left lost
-        guesses.append(None)
-        for g in guesses:
+        for how in ("neighbours", "neighbours", "own"):  # the second pass predicts from the first's rescues
+            flow = None if ok.sum() < 3 else self._neighbour_flow(p0, p1, ok) if how == "neighbours" else self._vel
             lost = np.flatnonzero(~ok)
-            if g is not None:
-                lost = lost[np.isfinite(g[lost]).all(axis=1)]
+            if flow is not None:
+                lost = lost[np.linalg.norm(flow[lost], axis=1) >= self.min_flow]  # NaN (new track): not tried
             if lost.size == 0:
                 continue
-            q1, qfb, qok = self._lk(prev, image, p0[lost], None if g is None else g[lost], self.rescue_level)
+            q1, qfb, qok = self._lk(prev, image, p0[lost], None if flow is None else p0[lost] + flow[lost],
+                                    self.rescue_level)
             idx = lost[qok]
             p1[idx], fb[idx], ok[idx] = q1[qok], qfb[qok], True
             self.rescued += int(idx.size)
+            if flow is None:  # nothing to predict from: searched once from where they were
+                break
 
 
 class ORBFrontend(Frontend):
@@ -477,7 +490,7 @@ class ORBFrontend(Frontend):
 
 
 def make_frontend(name: str, K, image_size, dist=None, **options) -> Frontend:
-    """Front end by name: ``"klt"`` (default) or ``"orb"``; ``options`` go to its constructor."""
+    """Front end by name: ``"auto"`` (default), ``"klt"`` or ``"orb"``; ``options`` go to its constructor."""
     if name == "klt":
         return KLTFrontend(K, image_size, dist, **options)
     if name == "auto":

@@ -48,7 +48,7 @@ BACKENDS = ("auto", "window", "none")
 class VOConfig:
     """Settings of the loop. ``threshold`` is the RANSAC inlier threshold in pixels (Sampson distance)."""
 
-    frontend: str = "klt"
+    frontend: str = "auto"
     solver: str = "5pt"
     scale: str = "triangulation"
     estimator: str = "ours"  # "opencv": cv2.findEssentialMat + recoverPose, only as a benchmark baseline

@@ -33,7 +33,7 @@ Outputs in --out (default runs/<sequence-name>/), written as the run goes:
 Ctrl-C stops cleanly (exit 130) keeping everything for the frames done. Bad input: one line, exit 2.
 """
 
-FRONTENDS = ("klt", "orb")
+FRONTENDS = ("auto", "klt", "orb")
 SOLVERS = ("5pt", "8pt")
 SCALES = ("triangulation", "gt", "depth", "none")
 BACKENDS = ("auto", "window", "none")
@@ -47,9 +47,11 @@ def add_arguments(parser):
                              "first use)")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="output folder (default: runs/<sequence-name>/)")
-    parser.add_argument("--frontend", default="klt", choices=FRONTENDS,
-                        help="klt: FAST corners + pyramidal Lucas-Kanade tracking with forward-backward check "
-                             "(default, fast); orb: ORB descriptors, ratio test + mutual check")
+    parser.add_argument("--frontend", default="auto", choices=FRONTENDS,
+                        help="auto (default): klt, and when fast motion (a low frame rate) loses most tracks, "
+                             "those are tracked again from motion-predicted positions over more pyramid levels; "
+                             "klt: FAST corners + pyramidal Lucas-Kanade tracking with forward-backward check; "
+                             "orb: ORB descriptors, ratio test + mutual check")
     parser.add_argument("--align-tracks", action=argparse.BooleanOptionalAction, default=None,
                         help="klt only: anchor every track to the patch it was detected on (affine alignment "
                              "after each LK step, vo.patch_align), so tracks do not drift off their corners "
@@ -111,8 +113,8 @@ def main(args) -> int:
         raise VOError(f"--stride must be at least 1, got {args.stride}")
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise VOError(f"--threshold must be a positive number of pixels, got {args.threshold}")
-    if args.align_tracks and args.frontend != "klt":
-        raise VOError("--align-tracks needs --frontend klt")
+    if args.align_tracks and args.frontend == "orb":
+        raise VOError("--align-tracks needs --frontend klt or auto")
     window = {}
     for flag, key, value in (("--window-size", "bundle.window", args.window_size),
                              ("--ba-every", "bundle.every", args.ba_every)):
@@ -133,7 +135,7 @@ def main(args) -> int:
     out = prepare_output(args.out, seq.name)
     cfg = VOConfig(frontend=args.frontend, solver=args.solver, scale=args.scale, seed=args.seed,
                    threshold=args.threshold, backend=args.backend, window=window or None)
-    if args.frontend == "klt":
+    if args.frontend != "orb":
         cfg.frontend_options = {**cfg.frontend_options, "align": args.align_tracks is not False}
     summary = run_sequence(seq, cfg, out, start=args.start, max_frames=args.max_frames, stride=args.stride,
                            rerun=not args.no_rerun, progress=not args.quiet, t_command=t_command)
