@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "scripts"))
 
+import numpy as np  # noqa: E402
 from bench_vo import KITTI, synthetic_sequence  # noqa: E402
 
 STRIDES = {"kitti": (1, 2, 3, 5), "handheld": (1, 5, 10)}
@@ -50,15 +51,18 @@ def frontend_ms(seq, fronts, repeat: int) -> dict:
 
     images = [seq.load_image(i) for i in range(len(seq))]
     best = {f: float("inf") for f in fronts}
+    share = {}
     for _ in range(max(repeat, 1)):
         for f in fronts:
             fe = make_frontend(f, seq.K, seq.image_size, seq.dist)
-            c0 = time.process_time()
+            c0, t0 = time.process_time(), time.perf_counter()
             for i, img in enumerate(images):
                 fe.track(img)
                 fe.accept(None) if i % 3 == 0 else fe.skip()
             best[f] = min(best[f], 1e3 * (time.process_time() - c0) / len(images))
-    return best
+            if hasattr(fe, "rescue_s"):  # the auto front end's work beyond KLT, as a share of its own run
+                share.setdefault(f, []).append(fe.rescue_s / (time.perf_counter() - t0))
+    return best, {f: float(np.median(v)) for f, v in share.items()}
 
 
 def fmt(x, spec=".4f"):
@@ -77,6 +81,7 @@ def main(argv=None) -> int:
 
     import vo.io
     from vo.pipeline import VOConfig, warm_up
+    from vo.runner import slice_sequence
 
     default = args.default or VOConfig().frontend
     fronts = [f.strip() for f in (args.frontends or ",".join(dict.fromkeys(["klt", "orb", default]))).split(",")]
@@ -89,6 +94,8 @@ def main(argv=None) -> int:
         for f in fronts:
             warm_up(VOConfig(frontend=f))
         fe_ms[name] = frontend_ms(seq, fronts, 2 * args.repeat + 1)
+        if name == "kitti":
+            fe_ms["kitti stride 2"] = frontend_ms(slice_sequence(seq, 0, None, 2), fronts, 2 * args.repeat + 1)
         for stride in strides:
             runs = [("opencv", "klt", "gt")] + [("ours", f, sc) for f in fronts for sc in ("gt", "triangulation")]
             got = {}
@@ -114,10 +121,11 @@ def main(argv=None) -> int:
         print(f"{r['sequence']:9s} {r['stride']:6d} {r['pipeline']:8s} {r['frontend']:9s} {r['scale']:13s} "
               f"{r['frames']:6d} {fmt(r['ate']):>8s} {r['failed']:6d} {max(r['fps']):6.1f}")
     print()
-    for name, ms in fe_ms.items():
-        print(f"front end alone, {name} stride 1, CPU ms per frame (least of {2 * args.repeat + 1} interleaved): "
-              + ", ".join(f"{f} {v:.2f}" for f, v in ms.items())
-              + (f"; klt/{default} speed ratio {ms['klt'] / ms[default]:.3f}" if "klt" in ms and default in ms else ""))
+    for name, (ms, share) in fe_ms.items():
+        print(f"front end alone, {name if 'stride' in name else name + ' stride 1'}, CPU ms per frame (least of "
+              f"{2 * args.repeat + 1} interleaved): " + ", ".join(f"{f} {v:.2f}" for f, v in ms.items())
+              + (f"; klt/{default} speed ratio {ms['klt'] / ms[default]:.3f}" if "klt" in ms and default in ms else "")
+              + "".join(f"; {f} rescue passes {100 * v:.1f}% of its wall time (median)" for f, v in share.items()))
     print()
     print(f"goals for the default front end ({default}):")
     for key in dict.fromkeys((r["sequence"], r["stride"]) for r in rows):

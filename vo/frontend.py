@@ -25,6 +25,7 @@ e.g. too little parallax); KLT keeps tracking frame to frame in both cases. Only
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -363,19 +364,22 @@ class AutoFrontend(KLTFrontend):
     ``neighbours`` nearest surviving tracks (twice: the second time with the first pass's rescues among
     them), then its own last flow; only where the prediction moves it at least ``min_flow`` px (nearer,
     plain LK has already searched), and kept if it passes the same checks (forward-backward, alignment).
-    With fewer than 3 survivors the lost tracks are searched once from where they were.
+    A pass follows only if the one before rescued at least ``next_pass_above`` of the tracks it tried. With
+    fewer than 3 survivors the lost tracks are searched once from where they were.
     """
 
     name = "auto"
 
     def __init__(self, K, image_size, dist=None, *, rescue_below: float = 0.6, rescue_level: int = 5,
-                 neighbours: int = 8, min_flow: float = 8.0, **options):
+                 neighbours: int = 8, min_flow: float = 8.0, next_pass_above: float = 0.2, **options):
         super().__init__(K, image_size, dist, **options)
         self.rescue_below = float(rescue_below)
         self.rescue_level = int(rescue_level)
         self.neighbours = int(neighbours)
         self.min_flow = float(min_flow)
+        self.next_pass_above = float(next_pass_above)
         self.rescued = 0  # tracks rescued in the last image
+        self.rescue_s = 0.0  # seconds spent rescuing, all images (the only work beyond KLT's)
 
     def _neighbour_flow(self, p0: np.ndarray, p1: np.ndarray, ok: np.ndarray) -> np.ndarray:
         """(N, 2) median flow of each lost track's nearest surviving tracks (NaN for the survivors)."""
@@ -393,6 +397,11 @@ class AutoFrontend(KLTFrontend):
         n = p0.shape[0]
         if n < 20 or ok.sum() >= self.rescue_below * n:
             return
+        t0 = time.perf_counter()
+        self._predicted_passes(prev, image, p0, p1, fb, ok)
+        self.rescue_s += time.perf_counter() - t0
+
+    def _predicted_passes(self, prev, image, p0, p1, fb, ok) -> None:
         for how in ("neighbours", "neighbours", "own"):  # the second pass predicts from the first's rescues
             flow = None if ok.sum() < 3 else self._neighbour_flow(p0, p1, ok) if how == "neighbours" else self._vel
             lost = np.flatnonzero(~ok)
@@ -405,7 +414,7 @@ class AutoFrontend(KLTFrontend):
             idx = lost[qok]
             p1[idx], fb[idx], ok[idx] = q1[qok], qfb[qok], True
             self.rescued += int(idx.size)
-            if flow is None:  # nothing to predict from: searched once from where they were
+            if flow is None or qok.mean() < self.next_pass_above:  # the next prediction would not do better
                 break
 
 
