@@ -6,6 +6,10 @@ cv2.findEssentialMat + cv2.recoverPose, gt scale, as scripts/bench_vo.py runs it
 entry with gt scale and with triangulation scale (the window backend). Columns: ATE rmse after Sim(3) (m),
 failed frames, fps end to end (frame loop; best of ``--repeat`` interleaved runs).
 
+With stride 1 in the list also each front end alone (track, accept every 3rd image; images decoded
+beforehand): CPU ms per frame, least of 2 x ``--repeat`` + 1 interleaved passes, and the share of the
+``auto`` front end's time spent in its rescue passes, its only work beyond KLT's (KITTI also at stride 2).
+
 Goals checked per (sequence, stride) for ``--default`` (the front end ``vo run`` uses):
 gt-scale ATE <= 0.5 x the OpenCV pipeline's; <= 1.1 x ORB's where ORB beats KLT; triangulation ATE <= 2 x
 gt ATE. Speed at stride 1 on the 1241x376 excerpt: the default's fps / KLT's fps in the same run (>= 0.95,
@@ -13,6 +17,7 @@ best of interleaved repeats) and >= 30 fps, triangulation scale (the default run
 
     .venv/bin/python scripts/bench_frontend.py
     .venv/bin/python scripts/bench_frontend.py --sequences kitti --strides 1,5 --repeat 3
+    .venv/bin/python scripts/bench_frontend.py --sequences handheld --strides 20,30   # beyond the goals
 """
 from __future__ import annotations
 
@@ -93,8 +98,9 @@ def main(argv=None) -> int:
         strides = [int(s) for s in args.strides.split(",")] if args.strides else STRIDES.get(name, (1,))
         for f in fronts:
             warm_up(VOConfig(frontend=f))
-        fe_ms[name] = frontend_ms(seq, fronts, 2 * args.repeat + 1)
-        if name == "kitti":
+        if 1 in strides:  # front-end timing only with the stride-1 runs
+            fe_ms[name] = frontend_ms(seq, fronts, 2 * args.repeat + 1)
+        if name == "kitti" and 1 in strides:
             fe_ms["kitti stride 2"] = frontend_ms(slice_sequence(seq, 0, None, 2), fronts, 2 * args.repeat + 1)
         for stride in strides:
             runs = [("opencv", "klt", "gt")] + [("ours", f, sc) for f in fronts for sc in ("gt", "triangulation")]
