@@ -221,6 +221,11 @@ class KLTFrontend(Frontend):
         self._vel = np.zeros((0, 2), dtype=np.float32)  # last image-to-image displacement (NaN: new track)
         self._tpl = self.aligner.empty() if self.aligner is not None else None  # their templates
 
+    def _sync_velocity(self) -> None:
+        """Unknown last flows where the track arrays were re-sliced without them (subclasses)."""
+        if self._vel.shape[0] != self._pts.shape[0]:
+            self._vel = np.full((self._pts.shape[0], 2), np.nan, dtype=np.float32)
+
     def _float(self, image: np.ndarray) -> np.ndarray:
         if self._img_f is None or self._img_f[0] is not image:
             self._img_f = (image, image.astype(np.float32))
@@ -256,6 +261,7 @@ class KLTFrontend(Frontend):
         new = self._detect(image, self._pts.astype(np.float64), want)
         if new.shape[0] == 0:
             return
+        self._sync_velocity()
         ids = np.arange(self._next_id, self._next_id + new.shape[0], dtype=np.int64)
         self._next_id += new.shape[0]
         und = self.undistort(new)
@@ -306,6 +312,7 @@ class KLTFrontend(Frontend):
         if prev is None or self._pts.shape[0] == 0:
             self._clear_tracks()
             return Matches.empty()
+        self._sync_velocity()
         p0 = self._pts
         p1, fb, ok = self._lk(prev, image, p0)
         self._rescue(prev, image, p0, p1, fb, ok)
@@ -333,6 +340,7 @@ class KLTFrontend(Frontend):
 
     def accept(self, keep: np.ndarray | None = None) -> None:
         """Make the newest image the keyframe; ``keep`` (bool over the last Matches) drops rejected tracks."""
+        self._sync_velocity()
         if keep is not None and self._pts.shape[0]:
             has_ref = np.isfinite(self._ref[:, 0])
             mask = np.ones(self._pts.shape[0], dtype=bool)
