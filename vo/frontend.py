@@ -1,8 +1,11 @@
 """Feature front ends: matched pixel pairs between the current keyframe and the newest image.
 
-Two front ends share one interface (:class:`Frontend`):
+Three front ends share one interface (:class:`Frontend`):
 
-- ``"klt"`` (default): FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
+- ``"auto"`` (default): ``"klt"`` that keeps its tracks through fast motion (:class:`AutoFrontend`): when
+  most tracks are lost between two images, those are tracked again from motion-predicted positions
+  (their neighbours' flow, their own last flow) over more pyramid levels; on ordinary input it is ``"klt"``;
+- ``"klt"``: FAST (or GFTT) corners spread evenly by grid bucketing, tracked frame to frame with
   pyramidal Lucas-Kanade and a forward-backward check, re-detected when too few tracks remain; each track
   is then re-aligned to the patch it was detected on (:mod:`vo.patch_align`, ``align=False`` turns it off),
   which removes LK's frame-to-frame drift (which a bundle adjustment over long tracks would fit) and drops
@@ -22,6 +25,7 @@ e.g. too little parallax); KLT keeps tracking frame to frame in both cases. Only
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -29,7 +33,7 @@ import numpy as np
 
 from vo.patch_align import PatchAligner, Templates
 
-FRONTENDS = ("klt", "orb")
+FRONTENDS = ("auto", "klt", "orb")
 
 
 @dataclass
@@ -214,7 +218,13 @@ class KLTFrontend(Frontend):
         self._ref = np.zeros((0, 2))  # undistorted pixels in the keyframe (NaN: not in the keyframe)
         self._scores = np.zeros(0)
         self._cur_und = np.zeros((0, 2))
+        self._vel = np.zeros((0, 2), dtype=np.float32)  # last image-to-image displacement (NaN: new track)
         self._tpl = self.aligner.empty() if self.aligner is not None else None  # their templates
+
+    def _sync_velocity(self) -> None:
+        """Unknown last flows where the track arrays were re-sliced without them (subclasses)."""
+        if self._vel.shape[0] != self._pts.shape[0]:
+            self._vel = np.full((self._pts.shape[0], 2), np.nan, dtype=np.float32)
 
     def _float(self, image: np.ndarray) -> np.ndarray:
         if self._img_f is None or self._img_f[0] is not image:
@@ -251,6 +261,7 @@ class KLTFrontend(Frontend):
         new = self._detect(image, self._pts.astype(np.float64), want)
         if new.shape[0] == 0:
             return
+        self._sync_velocity()
         ids = np.arange(self._next_id, self._next_id + new.shape[0], dtype=np.int64)
         self._next_id += new.shape[0]
         und = self.undistort(new)
@@ -259,10 +270,41 @@ class KLTFrontend(Frontend):
         self._cur_und = np.concatenate([self._cur_und, und])
         self._ref = np.concatenate([self._ref, und if with_ref else np.full_like(und, np.nan)])
         self._scores = np.concatenate([self._scores, np.zeros(new.shape[0])])
+        self._vel = np.concatenate([self._vel, np.full((new.shape[0], 2), np.nan, dtype=np.float32)])
         if self.aligner is not None:
             self._tpl = Templates.concat(self._tpl, self.aligner.extract(self._float(image), new))
 
     # -- tracking ------------------------------------------------------------------------------------
+    def _lk(self, prev: np.ndarray, image: np.ndarray, p0: np.ndarray, guess: np.ndarray | None = None,
+            max_level: int | None = None):
+        """Pyramidal LK of raw pixels ``p0`` (N, 2) prev -> image with the forward-backward check.
+
+        ``guess`` (N, 2): initial positions in ``image`` (motion prediction); returns (p1, fb error, ok)."""
+        params = dict(self.lk_params)
+        if max_level is not None:
+            params["maxLevel"] = int(max_level)
+        p0 = np.ascontiguousarray(p0, dtype=np.float32).reshape(-1, 1, 2)
+        if guess is None:
+            p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **params)
+        else:
+            p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, np.ascontiguousarray(guess, dtype=np.float32)
+                                                 .reshape(-1, 1, 2), flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **params)
+        # backward pass starts from the original positions: a correct track converges at full resolution
+        # (no pyramid: half the cost of a two-level backward pass, same tracks kept)
+        params["maxLevel"] = min(self.fb_max_level, params["maxLevel"])
+        pb, st2, _ = cv2.calcOpticalFlowPyrLK(image, prev, p1, p0.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+                                              **params)
+        p1 = p1.reshape(-1, 2)
+        fb = np.linalg.norm(pb.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
+        w, h = self.image_size
+        ok = ((st.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold) & np.isfinite(p1).all(axis=1)
+              & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1))
+        return p1, fb, ok
+
+    def _rescue(self, prev: np.ndarray, image: np.ndarray, p0: np.ndarray, p1: np.ndarray, fb: np.ndarray,
+                ok: np.ndarray) -> None:
+        """Tracks lost by plain LK again, from motion-predicted positions; updates p1, fb, ok in place."""
+
     def track(self, image: np.ndarray) -> Matches:
         """Track the alive features into ``image``; matches keyframe -> ``image``."""
         prev = self._prev_img
@@ -270,19 +312,10 @@ class KLTFrontend(Frontend):
         if prev is None or self._pts.shape[0] == 0:
             self._clear_tracks()
             return Matches.empty()
-        p0 = np.ascontiguousarray(self._pts.reshape(-1, 1, 2))
-        p1, st, _ = cv2.calcOpticalFlowPyrLK(prev, image, p0, None, **self.lk_params)
-        # backward pass starts from the original positions: a correct track converges at full resolution
-        # (no pyramid: half the cost of a two-level backward pass, same tracks kept)
-        params = dict(self.lk_params)
-        params["maxLevel"] = min(self.fb_max_level, params["maxLevel"])
-        pb, st2, _ = cv2.calcOpticalFlowPyrLK(image, prev, p1, p0.copy(), flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-                                              **params)
-        p1 = p1.reshape(-1, 2)
-        fb = np.linalg.norm(pb.reshape(-1, 2) - self._pts, axis=1)
-        w, h = self.image_size
-        ok = ((st.ravel() == 1) & (st2.ravel() == 1) & (fb < self.fb_threshold) & np.isfinite(p1).all(axis=1)
-              & (p1[:, 0] >= 0) & (p1[:, 1] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] <= h - 1))
+        self._sync_velocity()
+        p0 = self._pts
+        p1, fb, ok = self._lk(prev, image, p0)
+        self._rescue(prev, image, p0, p1, fb, ok)
         if self.aligner is not None:
             tpl = self._tpl.take(ok)
             c, A, _, good = self.aligner.align(self._float(image), tpl, p1[ok])
@@ -295,6 +328,7 @@ class KLTFrontend(Frontend):
             if fresh.any():
                 tpl.put(fresh, self.aligner.extract(self._float(image), p1[ok][fresh]))
             self._tpl = tpl
+        self._vel = (p1[ok] - p0[ok]).astype(np.float32)
         self._pts = p1[ok].astype(np.float32)
         self._ids = self._ids[ok]
         self._ref = self._ref[ok]
@@ -306,6 +340,7 @@ class KLTFrontend(Frontend):
 
     def accept(self, keep: np.ndarray | None = None) -> None:
         """Make the newest image the keyframe; ``keep`` (bool over the last Matches) drops rejected tracks."""
+        self._sync_velocity()
         if keep is not None and self._pts.shape[0]:
             has_ref = np.isfinite(self._ref[:, 0])
             mask = np.ones(self._pts.shape[0], dtype=bool)
@@ -313,7 +348,7 @@ class KLTFrontend(Frontend):
             if keep.shape[0] == int(has_ref.sum()):
                 mask[np.flatnonzero(has_ref)[~keep]] = False
             self._pts, self._ids = self._pts[mask], self._ids[mask]
-            self._cur_und, self._scores = self._cur_und[mask], self._scores[mask]
+            self._cur_und, self._scores, self._vel = self._cur_und[mask], self._scores[mask], self._vel[mask]
             if self._tpl is not None:
                 self._tpl = self._tpl.take(mask)
         self._ref = self._cur_und.copy()
@@ -327,6 +362,68 @@ class KLTFrontend(Frontend):
 
     def current_keypoints(self) -> np.ndarray:
         return self._cur_und.copy()
+
+
+class AutoFrontend(KLTFrontend):
+    """KLT that keeps tracking through fast motion.
+
+    Plain KLT while at least ``rescue_below`` of the tracks survive an image. Otherwise each lost track is
+    tracked again over ``rescue_level`` pyramid levels from a predicted position: the median flow of its
+    ``neighbours`` nearest surviving tracks (twice: the second time with the first pass's rescues among
+    them), then its own last flow; only where the prediction moves it at least ``min_flow`` px (nearer,
+    plain LK has already searched), and kept if it passes the same checks (forward-backward, alignment).
+    A pass follows only if the one before rescued at least ``next_pass_above`` of the tracks it tried. With
+    fewer than 3 survivors the lost tracks are searched once from where they were.
+    """
+
+    name = "auto"
+
+    def __init__(self, K, image_size, dist=None, *, rescue_below: float = 0.6, rescue_level: int = 5,
+                 neighbours: int = 8, min_flow: float = 8.0, next_pass_above: float = 0.2, **options):
+        super().__init__(K, image_size, dist, **options)
+        self.rescue_below = float(rescue_below)
+        self.rescue_level = int(rescue_level)
+        self.neighbours = int(neighbours)
+        self.min_flow = float(min_flow)
+        self.next_pass_above = float(next_pass_above)
+        self.rescued = 0  # tracks rescued in the last image
+        self.rescue_s = 0.0  # seconds spent rescuing, all images (the only work beyond KLT's)
+
+    def _neighbour_flow(self, p0: np.ndarray, p1: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """(N, 2) median flow of each lost track's nearest surviving tracks (NaN for the survivors)."""
+        from scipy.spatial import cKDTree
+
+        lost = ~ok
+        k = min(self.neighbours, int(ok.sum()))
+        _, nn = cKDTree(p0[ok]).query(p0[lost], k=k)
+        flow = np.full(p0.shape, np.nan, dtype=np.float32)
+        flow[lost] = np.median((p1[ok] - p0[ok])[nn.reshape(-1, k)], axis=1)
+        return flow
+
+    def _rescue(self, prev, image, p0, p1, fb, ok) -> None:
+        self.rescued = 0
+        n = p0.shape[0]
+        if n < 20 or ok.sum() >= self.rescue_below * n:
+            return
+        t0 = time.perf_counter()
+        self._predicted_passes(prev, image, p0, p1, fb, ok)
+        self.rescue_s += time.perf_counter() - t0
+
+    def _predicted_passes(self, prev, image, p0, p1, fb, ok) -> None:
+        for how in ("neighbours", "neighbours", "own"):  # the second pass predicts from the first's rescues
+            flow = None if ok.sum() < 3 else self._neighbour_flow(p0, p1, ok) if how == "neighbours" else self._vel
+            lost = np.flatnonzero(~ok)
+            if flow is not None:
+                lost = lost[np.linalg.norm(flow[lost], axis=1) >= self.min_flow]  # NaN (new track): not tried
+            if lost.size == 0:
+                continue
+            q1, qfb, qok = self._lk(prev, image, p0[lost], None if flow is None else p0[lost] + flow[lost],
+                                    self.rescue_level)
+            idx = lost[qok]
+            p1[idx], fb[idx], ok[idx] = q1[qok], qfb[qok], True
+            self.rescued += int(idx.size)
+            if flow is None or qok.mean() < self.next_pass_above:  # the next prediction would not do better
+                break
 
 
 class ORBFrontend(Frontend):
@@ -410,9 +507,11 @@ class ORBFrontend(Frontend):
 
 
 def make_frontend(name: str, K, image_size, dist=None, **options) -> Frontend:
-    """Front end by name: ``"klt"`` (default) or ``"orb"``; ``options`` go to its constructor."""
+    """Front end by name: ``"auto"`` (default), ``"klt"`` or ``"orb"``; ``options`` go to its constructor."""
     if name == "klt":
         return KLTFrontend(K, image_size, dist, **options)
+    if name == "auto":
+        return AutoFrontend(K, image_size, dist, **options)
     if name == "orb":
         return ORBFrontend(K, image_size, dist, **options)
     raise ValueError(f"frontend must be one of {FRONTENDS}, got {name!r}")
