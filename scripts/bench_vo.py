@@ -36,6 +36,9 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+from vo import pipeline as _pipeline  # noqa: E402
+from vo.frontend import FRONTENDS  # noqa: E402
+
 SYNTHETIC = ("drive", "handheld", "rotation")
 KITTI = ROOT.parent / "shared" / "data" / "kitti_excerpt_seq1"
 
@@ -118,7 +121,8 @@ def main(argv=None) -> int:
                     help="comma list of synthetic presets and/or 'kitti' (default: all)")
     ap.add_argument("--frames", type=int, default=None, help="frames per synthetic sequence (default: preset's)")
     ap.add_argument("--seed", type=int, default=0, help="render and RANSAC seed (default: 0)")
-    ap.add_argument("--frontend", default="klt", choices=("klt", "orb"))
+    ap.add_argument("--frontend", default=_pipeline.VOConfig().frontend, choices=FRONTENDS,
+                    help="front end of every run (default: vo run's)")
     ap.add_argument("--scales", default="gt,triangulation,depth", help="our scale modes to run")
     ap.add_argument("--repeat", type=int, default=1,
                     help="runs per configuration, interleaved across configurations; fps is the best (default 1)")

@@ -36,6 +36,7 @@ def seed_list(text: str) -> list[int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="drive", choices=("drive", "handheld", "rotation"))
+    ap.add_argument("--frontend", default=None, help="front end of every run (default: vo run's, VOConfig().frontend)")
     ap.add_argument("--seeds", default="0-7", help="render seeds, e.g. 0-7 or 1,3,5 (default 0-7)")
     ap.add_argument("--frames", type=int, default=None, help="frames per sequence (default: the preset's)")
     ap.add_argument("--ransac-seed", type=int, default=0, help="seed of the loop's RANSAC (default 0)")
@@ -51,18 +52,21 @@ def main(argv=None) -> int:
         print(f"error: bad --config or --seeds: {exc}", file=sys.stderr)
         return 2
     import vo.io
+    from vo.pipeline import VOConfig
 
+    fe = args.frontend or VOConfig().frontend
     rows = []
     win = {**over, "backend": "window", "window": json.loads(args.window) if args.window else None}
-    print(f"{args.preset}, RANSAC seed {args.ransac_seed}, config {over or 'default'}, window {args.window or 'default'}")
+    print(f"{args.preset}, front end {fe}, RANSAC seed {args.ransac_seed}, config {over or 'default'}, "
+          f"window {args.window or 'default'}")
     print(f"{'seed':>4} {'opencv gt':>10} {'ours gt':>9} {'ours/cv':>8} {'tri none':>9} {'tri/gt':>7} "
           f"{'tri window':>10} {'win/gt':>7}")
     for s in seeds:
         seq = vo.io.open_sequence(synthetic_sequence(args.preset, args.frames, s))
-        cv = run_one(seq, "opencv", "gt", "klt", args.ransac_seed, over)["ate"]
-        gt = run_one(seq, "ours", "gt", "klt", args.ransac_seed, over)["ate"]
-        tri = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, {**over, "backend": "none"})["ate"]
-        tw = run_one(seq, "ours", "triangulation", "klt", args.ransac_seed, win)["ate"]
+        cv = run_one(seq, "opencv", "gt", fe, args.ransac_seed, over)["ate"]
+        gt = run_one(seq, "ours", "gt", fe, args.ransac_seed, over)["ate"]
+        tri = run_one(seq, "ours", "triangulation", fe, args.ransac_seed, {**over, "backend": "none"})["ate"]
+        tw = run_one(seq, "ours", "triangulation", fe, args.ransac_seed, win)["ate"]
         rows.append({"seed": s, "opencv_gt": cv, "ours_gt": gt, "ours_tri": tri, "ours_tri_window": tw})
         print(f"{s:>4} {cv:>10.4f} {gt:>9.4f} {gt / cv:>8.2f} {tri:>9.4f} {tri / gt:>7.2f} {tw:>10.4f} {tw / gt:>7.2f}",
               flush=True)
