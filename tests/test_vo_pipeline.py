@@ -326,7 +326,7 @@ def test_kitti_excerpt_runs_with_bounded_ate(tmp_path):
     assert _ate(s) < 0.1
 
 
-def _rotation_with_slow_translation(nonkf_translation):
+def _rotation_with_slow_translation():
     """Keyframe, then a frame rotated by 4 deg that also moved 2 cm sideways (points 5-20 m away: 0.5-2 px of
     parallax, so the estimator calls it pure rotation; nearly exact matches, so E still has the direction);
     ground-truth scale. Returns (result, true centre)."""
@@ -346,8 +346,7 @@ def _rotation_with_slow_translation(nonkf_translation):
 
     T2 = np.eye(4)
     T2[:3, :3], T2[:3, 3] = R.T, c
-    cfg = VOConfig(scale="gt", nonkf_translation=nonkf_translation,
-                   rotation_keyframe_translation=nonkf_translation)
+    cfg = VOConfig(scale="gt", rotation_keyframe_translation=True)
     vo = VisualOdometry(K, (640, 480), None, cfg, frontend=_TwoViewFrontend(x1, x2, lambda: x2 + noise))
     vo.process(0, 0.0, np.zeros((480, 640), np.uint8), gt_pose=np.eye(4))
     return vo.process(1, 0.1, np.zeros((480, 640), np.uint8), gt_pose=T2), c
@@ -356,12 +355,9 @@ def _rotation_with_slow_translation(nonkf_translation):
 def test_pure_rotation_frame_keeps_a_slow_translation():
     """A frame the estimator calls pure rotation still gets E's translation direction, scaled (here by the
     ground-truth step): its centre lands near the true one instead of staying at the keyframe."""
-    r, c = _rotation_with_slow_translation(True)
+    r, c = _rotation_with_slow_translation()
     assert r.status == "pure_rotation"
     assert np.linalg.norm(r.T_world_cam[:3, 3] - c) < 0.3 * np.linalg.norm(c)
-    r0, _ = _rotation_with_slow_translation(False)
-    assert r0.status == "pure_rotation"
-    np.testing.assert_allclose(r0.T_world_cam[:3, 3], 0.0, atol=1e-12)
 
 
 def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():

@@ -67,11 +67,6 @@ class VOConfig:
     # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept); below this
     # median flow (px) the keyframe pose is kept as before. None: always keep the keyframe pose
     skip_pose_min_flow_px: float | None = 0.5
-    # frames off the keyframe chain that the estimator calls pure rotation (a rotation explains the
-    # matches as well as E: little parallax, not necessarily no translation) take the translation direction
-    # from E's decomposition and its length from the scale mode (ground truth / map points), so a slow
-    # translation is not dropped; a truly static camera gets length ~0. False: rotation only, as before
-    nonkf_translation: bool = True
     # low-parallax frames without a usable estimate (the estimator saw no motion) move along the last
     # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
     skip_motion_prior: bool = True
@@ -485,15 +480,15 @@ class VisualOdometry:
         return None  # "none": unit steps are per keyframe pair
 
     def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray:
-        """Pose of a "pure rotation" frame that keeps its keyframe: the rotation, plus E's translation
-        direction scaled by the scale mode when ``nonkf_translation`` (else, or without a length, none)."""
-        if self.cfg.nonkf_translation:
-            rt = self._rotation_translation(est, m)
-            if rt is not None:
-                s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
-                if s is not None:
-                    res.scale, res.scale_measured = s, True
-                    return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
+        """Pose of a "pure rotation" frame (a rotation explains the matches as well as E: little parallax,
+        not necessarily no translation): the rotation, plus E's translation direction scaled by the scale
+        mode, so a slow translation is kept (~0 for a static camera); without a length, the rotation only."""
+        rt = self._rotation_translation(est, m)
+        if rt is not None:
+            s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
+            if s is not None:
+                res.scale, res.scale_measured = s, True
+                return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
         return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
 
     def _motion_prior_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
