@@ -346,7 +346,7 @@ def _rotation_with_slow_translation():
 
     T2 = np.eye(4)
     T2[:3, :3], T2[:3, 3] = R.T, c
-    cfg = VOConfig(scale="gt", rotation_keyframe_translation=True)
+    cfg = VOConfig(scale="gt")
     vo = VisualOdometry(K, (640, 480), None, cfg, frontend=_TwoViewFrontend(x1, x2, lambda: x2 + noise))
     vo.process(0, 0.0, np.zeros((480, 640), np.uint8), gt_pose=np.eye(4))
     return vo.process(1, 0.1, np.zeros((480, 640), np.uint8), gt_pose=T2), c

@@ -70,7 +70,6 @@ class VOConfig:
     # low-parallax frames without a usable estimate (the estimator saw no motion) move along the last
     # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
     skip_motion_prior: bool = True
-    rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
     # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
@@ -817,8 +816,7 @@ class VisualOdometry:
             if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features:
                 res.keyframe = True
                 res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
-                if self.cfg.rotation_keyframe_translation:
-                    res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
+                res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
                 self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
                 self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
                 # the tracks' world points stay valid (the camera centre did not move); pair points do not
