@@ -363,7 +363,7 @@ def test_pure_rotation_frame_keeps_a_slow_translation():
 def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
     """Keyframe, a forward step of 1 m (a keyframe pair), then a frame that moved 1 cm further (< 0.5 px:
     no estimate at all): with ground-truth scale it moves 1 cm along the last direction of motion instead
-    of staying at the keyframe (skip_motion_prior=False)."""
+    of staying at the keyframe."""
     rng = np.random.default_rng(2)
     K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
     X = np.c_[rng.uniform(-8, 8, 400), rng.uniform(-4, 4, 400), rng.uniform(10, 40, 400)]
@@ -396,19 +396,16 @@ def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
         def current_keypoints(self):
             return views[self.kf]
 
-    out = {}
-    for prior in (True, False):
-        vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="gt", skip_motion_prior=prior), frontend=Fixed())
-        gts = []
-        for c in centres:
-            T = np.eye(4)
-            T[:3, 3] = c
-            gts.append(T)
-        rs = [vo.process(i, 0.1 * i, np.zeros((480, 640), np.uint8), gt_pose=gts[i]) for i in range(3)]
-        assert rs[1].status == "ok" and rs[2].status == "low_parallax"
-        out[prior] = rs[2].T_world_cam[:3, 3]
-    assert np.linalg.norm(out[True] - centres[2]) < 2e-3
-    np.testing.assert_allclose(out[False], out[True] - np.array([0, 0, 0.01]), atol=2e-3)
+    vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="gt"), frontend=Fixed())
+    gts = []
+    for c in centres:
+        T = np.eye(4)
+        T[:3, 3] = c
+        gts.append(T)
+    rs = [vo.process(i, 0.1 * i, np.zeros((480, 640), np.uint8), gt_pose=gts[i]) for i in range(3)]
+    assert rs[1].status == "ok" and rs[2].status == "low_parallax"
+    # 1 cm from the keyframe (centres[1]): within 2 mm of the true centre
+    assert np.linalg.norm(rs[2].T_world_cam[:3, 3] - centres[2]) < 2e-3
 
 
 @pytest.fixture(scope="module")

@@ -67,9 +67,6 @@ class VOConfig:
     # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept); below this
     # median flow (px) the keyframe pose is kept as before. None: always keep the keyframe pose
     skip_pose_min_flow_px: float | None = 0.5
-    # low-parallax frames without a usable estimate (the estimator saw no motion) move along the last
-    # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
-    skip_motion_prior: bool = True
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
     # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
@@ -559,7 +556,7 @@ class VisualOdometry:
             if m is None or kf != self._kf_index:
                 continue
             T = self._skipped_pose(m, gt, None, res)
-            if T is None and self.cfg.skip_motion_prior:
+            if T is None:
                 T = self._motion_prior_pose(m, gt, res)
             if T is not None:
                 res.T_world_cam = _orthonormalise(T)
@@ -775,7 +772,7 @@ class VisualOdometry:
                 T = self._skipped_pose(m, gt_pose, depth, res)
                 if T is not None:
                     res.message += "; pose estimated against the keyframe, keyframe kept"
-            if T is None and not waiting and self.cfg.skip_motion_prior:
+            if T is None and not waiting:
                 T = self._motion_prior_pose(m, gt_pose, res)
                 if T is not None:
                     res.message += "; moved along the last direction of motion, keyframe kept"
