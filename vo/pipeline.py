@@ -64,9 +64,9 @@ class VOConfig:
     min_inlier_ratio: float = 0.25
     min_cheirality_ratio: float = 0.5
     # frames skipped for low parallax still get a pose of their own: the two-view estimate against the
-    # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept); below this
-    # median flow (px) the keyframe pose is kept as before. None: always keep the keyframe pose
-    skip_pose_min_flow_px: float | None = 0.5
+    # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept) from this
+    # median flow (px) on; below it, or without a usable estimate, they move along the last direction of motion
+    skip_pose_min_flow_px: float = 0.5
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
     # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
@@ -766,9 +766,8 @@ class VisualOdometry:
                 (", waiting for the first pair" if waiting else "") + ")"
             res.T_world_cam = self._kf_T.copy()
             res.scale = self.last_scale
-            mf = self.cfg.skip_pose_min_flow_px
             T = None
-            if not waiting and mf is not None and res.median_flow >= mf:
+            if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
                 T = self._skipped_pose(m, gt_pose, depth, res)
                 if T is not None:
                     res.message += "; pose estimated against the keyframe, keyframe kept"
