@@ -33,7 +33,7 @@ import numpy as np
 
 from vo.frontend import Frontend, Matches, make_frontend
 from vo.height import spread
-from vo.scale import SCALE_MODES, TrackMapScale, depth_scale, gt_step_scale
+from vo.scale import SCALE_MODES
 
 log = logging.getLogger("vo.pipeline")
 # degraded frames are reported in metrics.json and the recording; no stderr output unless configured
@@ -192,6 +192,32 @@ def _normalise(px: np.ndarray, K: np.ndarray) -> np.ndarray:
         (np.linalg.solve(K, np.c_[px, np.ones(len(px))].T).T)[:, :2]
 
 
+def pair_points(est: PoseEstimate, m: Matches, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulated inlier points of an estimate (keyframe frame, |t| = 1) and their match indices."""
+    if est.points3d is not None and est.points3d_index is not None and len(est.points3d):
+        return est.points3d.reshape(-1, 3), np.asarray(est.points3d_index, dtype=np.int64)
+    idx = np.flatnonzero(est.inliers)
+    if idx.size == 0:
+        return np.zeros((0, 3)), idx
+    from ransac.geometry import triangulate
+
+    X, d1, d2 = triangulate(est.R, est.t, _normalise(m.ref[idx], K), _normalise(m.cur[idx], K))
+    ok = (d1 > 0) & (d2 > 0)
+    return np.asarray(X)[ok], idx[ok]
+
+
+@dataclass
+class KeyframeState:
+    """The loop's keyframe: frame index, T_world_cam, ground-truth pose and depth image (None: unknown),
+    and how many features it had."""
+
+    index: int = -1
+    T: np.ndarray | None = None
+    gt: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    features: int = 0
+
+
 def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.ndarray | None, cfg: VOConfig,
                   rng: np.random.Generator) -> PoseEstimate:
     """Our RANSAC (:func:`ransac.estimate_relative_pose`): 5-point (or 8-point) E, Sampson scoring, PROSAC."""
@@ -306,7 +332,8 @@ class VisualOdometry:
 
     ``T_world_first`` is the pose given to the first frame (identity, or the first GT pose so that estimate
     and ground truth share a frame in recordings). ``frontend`` may be passed ready-made (tests inject
-    faulty ones); otherwise it is built from ``config.frontend``.
+    faulty ones); otherwise it is built from ``config.frontend``. The scale of each step comes from the
+    strategy of ``config.scale`` (:mod:`vo.scale_modes`, ``self.scale_mode``).
     """
 
     def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
@@ -323,17 +350,15 @@ class VisualOdometry:
         # estimating them leaves the keyframe chain's random draws, and so its poses, unchanged
         self.rng_offchain = np.random.default_rng(None if self.cfg.seed is None else [int(self.cfg.seed), 1])
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
-        self.tri_scale = TrackMapScale()
+        from vo.scale_modes import make_scale_mode
+
+        self.scale_mode = make_scale_mode(self.cfg.scale, self.K)
         self.last_scale = 1.0
         self._started = False
         self._initialised = False  # a first pair with enough parallax has been accepted
         self._T_prev = None  # pose of the previous frame
         self._velocity = np.eye(4)  # T_prev_cur of the last frame step (camera motion, prev <- cur)
-        self._kf_T = None
-        self._kf_gt = None
-        self._kf_depth = None
-        self._kf_index = -1
-        self._kf_features = 0
+        self.kf = KeyframeState()
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
         self._cur_gt = None  # ... and its ground-truth pose (held with it when it waits for the first pair)
@@ -354,8 +379,7 @@ class VisualOdometry:
         # after a break of the track chain: its tracks have no points) waits for the next pair's map
         # (with the gt scale, frames before the first pair wait too: their motion is too small for a direction
         # of its own, the first pair's direction then places them at their ground-truth distance)
-        waits = ((self.cfg.scale == "triangulation" and (not self._initialised or not res.scale_measured))
-                 or (self.cfg.scale == "gt" and not self._initialised))
+        waits = self.scale_mode.waits(self._initialised, res.scale_measured)
         revisable = (waits and not res.keyframe and res.status in ("low_parallax", "pure_rotation")
                      and m is not None and len(m) >= self.cfg.min_matches)
         if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
@@ -374,8 +398,7 @@ class VisualOdometry:
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
         if self._pending and self._segment is None:  # frames held for the next pair's map refer to the old
             self._release_pending(revise=False)  # keyframe: they keep their poses
-        self._kf_T, self._kf_gt, self._kf_depth, self._kf_index = T, gt_pose, depth, index
-        self._kf_features = len(self.frontend.current_keypoints())
+        self.kf = KeyframeState(index, T, gt_pose, depth, len(self.frontend.current_keypoints()))
 
     def _degrade(self, res: FrameResult, why: str, gt_pose, depth, restart_keyframe: bool = True) -> FrameResult:
         """Constant-velocity pose for a frame whose motion could not be estimated."""
@@ -389,43 +412,14 @@ class VisualOdometry:
             except Exception as exc:  # a broken front end must not stop the run
                 log.warning("frame %d: front end could not restart: %s", res.index, exc)
             self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
-            self.tri_scale.break_chain()
+            self.scale_mode.break_chain()
         return res
 
     def _estimate(self, m: Matches, rng: np.random.Generator | None = None) -> PoseEstimate:
         return self.estimator(m.ref, m.cur, self.K, m.scores, self.rng if rng is None else rng)
 
     def _points(self, est: PoseEstimate, m: Matches):
-        """Triangulated inlier points (keyframe frame, |t| = 1) and their match indices."""
-        if est.points3d is not None and est.points3d_index is not None and len(est.points3d):
-            return est.points3d.reshape(-1, 3), np.asarray(est.points3d_index, dtype=np.int64)
-        idx = np.flatnonzero(est.inliers)
-        if idx.size == 0:
-            return np.zeros((0, 3)), idx
-        from ransac.geometry import triangulate
-
-        X, d1, d2 = triangulate(est.R, est.t, _normalise(m.ref[idx], self.K), _normalise(m.cur[idx], self.K))
-        ok = (d1 > 0) & (d2 > 0)
-        return np.asarray(X)[ok], idx[ok]
-
-    def _scale(self, est, m, X, idx, gt_pose) -> tuple[float, bool]:
-        mode = self.cfg.scale
-        if mode == "none":
-            return 1.0, True
-        if mode == "gt":
-            s = gt_step_scale(self._kf_gt, gt_pose)
-            return (s, True) if s is not None else (self.last_scale, False)
-        if mode == "depth":
-            s = depth_scale(self._kf_depth, m.ref[idx], X)
-            return (s, True) if s is not None else (self.last_scale, False)
-        inl = np.flatnonzero(est.inliers)
-        lookup = np.full(len(m), -1, dtype=np.int64)
-        lookup[inl] = np.arange(inl.size)
-        pidx = lookup[idx]
-        keep = pidx >= 0
-        return self.tri_scale.update(T_world_kf=self._kf_T, R=est.R, t=est.t, xn_ref=_normalise(m.ref[inl], self.K),
-                                     xn_cur=_normalise(m.cur[inl], self.K), ids=m.cur_ids[inl],
-                                     f=0.5 * (self.K[0, 0] + self.K[1, 1]), points=X[keep], points_index=pidx[keep])
+        return pair_points(est, m, self.K)
 
     def _rotation_translation(self, est: PoseEstimate, m: Matches):
         """(R, unit t) of a "pure rotation" estimate from its essential matrix, or None. The rotation-only
@@ -459,33 +453,17 @@ class VisualOdometry:
             return None
         return R, t / max(np.linalg.norm(t), 1e-300)
 
-    def _offchain_scale(self, est: PoseEstimate, m: Matches, R, t, gt_pose, depth) -> float | None:
-        """Length of kf -> cur for a frame that does not become a keyframe (no state changes)."""
-        mode = self.cfg.scale
-        if mode == "gt":
-            return gt_step_scale(self._kf_gt, gt_pose)
-        if mode == "depth":
-            if est.degenerate == "pure_rotation":
-                return None
-            X, idx = self._points(est, m)
-            return depth_scale(self._kf_depth, m.ref[idx], X)
-        if mode == "triangulation":
-            inl = np.flatnonzero(est.inliers)
-            return self.tri_scale.measure(T_world_kf=self._kf_T, R=R, t=t, xn_cur=_normalise(m.cur[inl], self.K),
-                                          ids=m.cur_ids[inl], f=0.5 * (self.K[0, 0] + self.K[1, 1]))
-        return None  # "none": unit steps are per keyframe pair
-
-    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray:
+    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, res: FrameResult) -> np.ndarray:
         """Pose of a "pure rotation" frame (a rotation explains the matches as well as E: little parallax,
         not necessarily no translation): the rotation, plus E's translation direction scaled by the scale
         mode, so a slow translation is kept (~0 for a static camera); without a length, the rotation only."""
         rt = self._rotation_translation(est, m)
         if rt is not None:
-            s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
+            s = self.scale_mode.offchain(self.kf, est, m, rt[0], rt[1], gt_pose)
             if s is not None:
                 res.scale, res.scale_measured = s, True
-                return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
-        return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+                return self.kf.T @ _inv(_pose(rt[0], s * rt[1]))
+        return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
 
     def _motion_prior_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
         """Pose of a low-parallax frame with no usable estimate (too little motion for one): the keyframe's
@@ -494,19 +472,13 @@ class VisualOdometry:
         d = self._motion_dir
         if d is None:
             return None
-        mode = self.cfg.scale
-        s = None
-        if mode == "gt":
-            s = gt_step_scale(self._kf_gt, gt_pose)
-        elif mode == "triangulation" and len(m):
-            s = self.tri_scale.measure(T_world_kf=self._kf_T, R=np.eye(3), t=-d, xn_cur=_normalise(m.cur, self.K),
-                                       ids=m.cur_ids, f=0.5 * (self.K[0, 0] + self.K[1, 1]))
+        s = self.scale_mode.along(self.kf, m, d, gt_pose)
         if s is None:
             return None
         res.scale, res.scale_measured = s, True
-        return self._kf_T @ _inv(_pose(np.eye(3), -s * d))
+        return self.kf.T @ _inv(_pose(np.eye(3), -s * d))
 
-    def _skipped_pose(self, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray | None:
+    def _skipped_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
         """Pose of a frame that stays off the keyframe chain (low parallax): kf -> cur estimated like a
         keyframe pair and scaled by the scale mode, without touching the keyframe, map or scale chain.
         None when it cannot be estimated reliably (then the caller keeps the keyframe pose)."""
@@ -523,15 +495,15 @@ class VisualOdometry:
         res.inlier_ratio = est.num_inliers / max(len(m), 1)
         res.inlier_mask = est.inliers if est.inliers.shape[0] == len(m) else None
         if est.degenerate == "pure_rotation":
-            return self._rotation_pose(est, m, gt_pose, depth, res)
+            return self._rotation_pose(est, m, gt_pose, res)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
             return None
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        s = self._offchain_scale(est, m, est.R, t, gt_pose, depth)
+        s = self.scale_mode.offchain(self.kf, est, m, est.R, t, gt_pose)
         if s is None:  # "none", or no measurement: rotation only
-            return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+            return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
         res.scale, res.scale_measured = s, True
-        return self._kf_T @ _inv(_pose(est.R, s * t))
+        return self.kf.T @ _inv(_pose(est.R, s * t))
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Held-back frames whose poses are now final, oldest first (``final``: all still held, as they are).
@@ -553,9 +525,9 @@ class VisualOdometry:
         """Pose the held frames matched to the current keyframe on the map of the pair just measured (the
         keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
         for i, (res, m, kf, gt) in enumerate(self._pending):
-            if m is None or kf != self._kf_index:
+            if m is None or kf != self.kf.index:
                 continue
-            T = self._skipped_pose(m, gt, None, res)
+            T = self._skipped_pose(m, gt, res)
             if T is None:
                 T = self._motion_prior_pose(m, gt, res)
             if T is not None:
@@ -577,7 +549,8 @@ class VisualOdometry:
     def _map_points_in(self, T_world_kf, P, b) -> np.ndarray | None:
         """Map points ``P`` (world) of triangulation parallax ``b`` >= the chain's in keyframe
         ``T_world_kf``'s camera frame, or None when fewer than ``height_min_points``."""
-        ok = np.isfinite(P[:, 0]) & (b >= self.tri_scale.min_parallax_deg) if P.shape[0] else np.zeros(0, bool)
+        b_min = self.scale_mode.track_map.min_parallax_deg
+        ok = np.isfinite(P[:, 0]) & (b >= b_min) if P.shape[0] else np.zeros(0, bool)
         if ok.sum() < self.cfg.height_min_points:
             return None
         return (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
@@ -626,7 +599,7 @@ class VisualOdometry:
         map holds a ground plane, the segment is rescaled about the last keyframe before the break so that
         the camera's height above it equals the height measured on the map before the break, and released.
         """
-        src = self.tri_scale.last_source
+        src = self.scale_mode.track_map.last_source
         n = int(self.cfg.height_samples)
         if src in ("depth_prior", "last"):
             if self._segment is not None:
@@ -637,12 +610,12 @@ class VisualOdometry:
                 return
             ref = self._ground_reference()
             if ref is not None and len(ref[1]) >= max(2, n // 2) and spread(ref[1]) <= self.cfg.height_max_spread:
-                self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
+                self._segment = {"C": self.kf.T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
                                  "normal": ref[0], "start": res.index}
             return
         if src != "map":
             return
-        ts = self.tri_scale
+        ts = self.scale_mode.track_map
         if self._segment is None:  # remember the map; its height is computed only if a break comes
             if np.count_nonzero(ts._b >= ts.min_parallax_deg) >= self.cfg.height_min_points:
                 self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
@@ -680,7 +653,7 @@ class VisualOdometry:
             self._T_prev = move(self._T_prev)
         self._velocity = self._velocity.copy()
         self._velocity[:3, 3] *= lam
-        ts = self.tri_scale
+        ts = self.scale_mode.track_map
         ts._P = C + lam * (ts._P - C)
         ts._c0 = C + lam * (ts._c0 - C)
         ts.last_scale *= lam
@@ -713,7 +686,7 @@ class VisualOdometry:
         res.provisional = True
         self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
                                                                   m.ref_ids.copy(), m.cur_ids.copy(),
-                                                                  m.num_features), self._kf_index,
+                                                                  m.num_features), self.kf.index,
                                gt_pose))
 
     # -- the step ----------------------------------------------------------------------------------------
@@ -758,17 +731,17 @@ class VisualOdometry:
                                               gt_pose, depth), t0)
         res.median_flow = m.median_flow()
         # only the triangulation scale depends on the first pair (it fixes the unit and the first points)
-        waiting = not self._initialised and self.cfg.scale == "triangulation"
+        waiting = not self._initialised and self.scale_mode.first_pair_fixes_unit
         need_flow = self.cfg.init_parallax_px if waiting else self.cfg.min_parallax_px
         if res.median_flow < need_flow:
             res.status = "low_parallax"
             res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need_flow} px" + \
                 (", waiting for the first pair" if waiting else "") + ")"
-            res.T_world_cam = self._kf_T.copy()
+            res.T_world_cam = self.kf.T.copy()
             res.scale = self.last_scale
             T = None
             if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
-                T = self._skipped_pose(m, gt_pose, depth, res)
+                T = self._skipped_pose(m, gt_pose, res)
                 if T is not None:
                     res.message += "; pose estimated against the keyframe, keyframe kept"
             if T is None and not waiting:
@@ -791,7 +764,7 @@ class VisualOdometry:
         if est.degenerate == "no_motion":
             res.status = "low_parallax"
             res.message = "low parallax (estimator: no motion)"
-            res.T_world_cam = self._kf_T.copy()
+            res.T_world_cam = self.kf.T.copy()
             res.scale = self.last_scale
             self.frontend.skip()
             return self._finish(res, t0)
@@ -804,22 +777,22 @@ class VisualOdometry:
                                               gt_pose, depth), t0)
         if est.degenerate == "pure_rotation":
             res.status = "pure_rotation"
-            res.T_world_cam = self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+            res.T_world_cam = self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
             res.scale = self.last_scale
             angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
             # keep the keyframe while the rotation is moderate and its tracks survive, so a slow translation
             # hidden under the rotation builds up a measurable baseline; else start a new keyframe here
-            if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features:
+            if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self.kf.features:
                 res.keyframe = True
                 res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
-                res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
+                res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
                 self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
                 self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
                 # the tracks' world points stay valid (the camera centre did not move); pair points do not
-                self.tri_scale.pairwise.break_chain()
+                self.scale_mode.rotation_keyframe()
             else:
                 res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
-                res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
+                res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
                 self.frontend.skip()
             return self._finish(res, t0)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
@@ -827,18 +800,18 @@ class VisualOdometry:
                 res, f"no cheirality majority ({est.cheirality_count} of {est.num_inliers} inliers in front)",
                 gt_pose, depth), t0)
         X, idx = self._points(est, m)
-        s, measured = self._scale(est, m, X, idx, gt_pose)
+        s, measured = self.scale_mode.pair(self.kf, est, m, X, idx, gt_pose, self.last_scale)
         self.last_scale = s
         res.scale, res.scale_measured = s, measured
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
         T_cur_kf = _pose(est.R, s * t)
-        res.T_world_cam = self._kf_T @ _inv(T_cur_kf)
+        res.T_world_cam = self.kf.T @ _inv(T_cur_kf)
         self._motion_dir = -(est.R.T @ t)  # direction of motion in the keyframe's camera frame
         if X.shape[0]:
             step = max(1, X.shape[0] // self.cfg.max_points_world)
             Xs = X[::step] * s
-            res.points_world = Xs @ self._kf_T[:3, :3].T + self._kf_T[:3, 3]
-        if self.cfg.scale == "triangulation" and self.cfg.height_correction and self._initialised:
+            res.points_world = Xs @ self.kf.T[:3, :3].T + self.kf.T[:3, 3]
+        if self.scale_mode.track_map is not None and self.cfg.height_correction and self._initialised:
             self._height_segment(res)
         res.status, res.keyframe = "ok", True
         if self._pending:  # the map exists now: pose the frames that waited for it
