@@ -1,9 +1,9 @@
 """Camera height above the ground plane, from triangulated map points (a scale prior).
 
 Points are in a camera frame (x right, y down, z forward) in any units; the height comes back in the same
-units, so the ratio of two heights relates the units of two maps. Used by the VO loop
-(:meth:`vo.pipeline.VisualOdometry._height_segment`) only when no tracked point links a pair to the earlier
-ones (e.g. after a turn in place lost every track): a camera carried or driven over a floor keeps its
+units, so the ratio of two heights relates the units of two maps. Used by the VO loops
+(:class:`vo.height_segment.HeightSegment`, :mod:`vo.height`) only when no tracked point links a pair to the
+earlier ones (e.g. after a turn in place lost every track): a camera carried or driven over a floor keeps its
 height, which fixes the new segment's scale far better than the assumption that the scene's median depth
 stays the same.
 """

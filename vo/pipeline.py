@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vo.frontend import Frontend, Matches, make_frontend
-from vo.height import spread
+from vo.height_segment import HeightSegment
 from vo.scale import SCALE_MODES
 
 log = logging.getLogger("vo.pipeline")
@@ -362,8 +362,8 @@ class VisualOdometry:
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
         self._cur_gt = None  # ... and its ground-truth pose (held with it when it waits for the first pair)
-        self._segment = None  # frames since a chain break, held until the height correction (or None)
-        self._height_snapshots = []  # (points, parallax, T_world_kf) of the last maps (for a break)
+        # frames after a break of the track chain are held until the camera height rescales them
+        self.height = HeightSegment.from_config(self.cfg)
         # (FrameResult, Matches or None, keyframe index, gt pose or None) of held frames (provisional poses);
         # with matches: to be posed on the next pair's map (before the first pair, or after a break of the chain)
         self._pending = []
@@ -382,7 +382,7 @@ class VisualOdometry:
         waits = self.scale_mode.waits(self._initialised, res.scale_measured)
         revisable = (waits and not res.keyframe and res.status in ("low_parallax", "pure_rotation")
                      and m is not None and len(m) >= self.cfg.min_matches)
-        if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
+        if revisable or self._pending or self.height.active:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None, self._cur_gt if revisable else None)
         self._cur_gt = None
         if self._T_prev is not None:
@@ -396,7 +396,7 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
-        if self._pending and self._segment is None:  # frames held for the next pair's map refer to the old
+        if self._pending and not self.height.active:  # frames held for the next pair's map refer to the old
             self._release_pending(revise=False)  # keyframe: they keep their poses
         self.kf = KeyframeState(index, T, gt_pose, depth, len(self.frontend.current_keypoints()))
 
@@ -546,93 +546,12 @@ class VisualOdometry:
         self._pending = []
 
     # -- height correction of a segment whose scale came from a prior ----------------------------------
-    def _map_points_in(self, T_world_kf, P, b) -> np.ndarray | None:
-        """Map points ``P`` (world) of triangulation parallax ``b`` >= the chain's in keyframe
-        ``T_world_kf``'s camera frame, or None when fewer than ``height_min_points``."""
-        b_min = self.scale_mode.track_map.min_parallax_deg
-        ok = np.isfinite(P[:, 0]) & (b >= b_min) if P.shape[0] else np.zeros(0, bool)
-        if ok.sum() < self.cfg.height_min_points:
-            return None
-        return (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
-
-    def _ground_reference(self) -> tuple[np.ndarray, list[float]] | None:
-        """World-frame ground normal and the camera heights above the ground of the maps remembered before
-        a break (``_height_snapshots``), or None when fewer than two maps show the ground.
-
-        Each map's own plane gives a normal; their mean is the floor's normal in the world, and every
-        height (before and after the break) is then measured along it: a single map's plane is tilted by
-        about a degree by its triangulation errors, which its height (extrapolated from floor points
-        metres ahead) multiplies into several per cent.
-        """
-        from vo.ground import ground_plane, height_along
-
-        maps = [(Pc, T) for Pc, T in ((self._map_points_in(T, P, b), T) for P, b, T in self._height_snapshots)
-                if Pc is not None]
-        normals = []
-        for Pc, T in maps:
-            plane = ground_plane(Pc, min_inliers=self.cfg.height_min_inliers)
-            if plane is not None:
-                normals.append(T[:3, :3] @ plane[0])
-        if len(normals) < 2:
-            return None
-        n = np.mean(normals, axis=0)
-        n /= np.linalg.norm(n)
-        hs = [h for h in (height_along(Pc, T[:3, :3].T @ n, min_inliers=self.cfg.height_min_inliers)
-                          for Pc, T in maps) if h is not None]
-        return n, hs
-
-    def _map_height(self, T_world_kf, P, b, normal_world) -> float | None:
-        """Camera height of keyframe ``T_world_kf`` above the ground of normal ``normal_world`` among map
-        points ``P`` (world, parallax ``b``; map units, :func:`vo.ground.height_along`), or None."""
-        from vo.ground import height_along
-
-        Pc = self._map_points_in(T_world_kf, P, b)
-        if Pc is None:
-            return None
-        return height_along(Pc, T_world_kf[:3, :3].T @ normal_world, min_inliers=self.cfg.height_min_inliers)
-
-    def _height_segment(self, res: FrameResult) -> None:
-        """Triangulation scale across a break of the track chain (see ``VOConfig.height_correction``).
-
-        A pair that no tracked point links to the earlier ones gets its baseline from a prior (the scene's
-        median depth, :class:`vo.scale.TrackMapScale`); from there on the frames are held. Once the new
-        map holds a ground plane, the segment is rescaled about the last keyframe before the break so that
-        the camera's height above it equals the height measured on the map before the break, and released.
-        """
-        src = self.scale_mode.track_map.last_source
-        n = int(self.cfg.height_samples)
-        if src in ("depth_prior", "last"):
-            if self._segment is not None:
-                # a second break inside the segment (e.g. the first pairs after a turn had too little
-                # parallax to link the next): its frames are chained to the held ones by the prior, so one
-                # correction still serves all of them; heights of the map before it are in other units
-                self._segment["h"] = []
-                return
-            ref = self._ground_reference()
-            if ref is not None and len(ref[1]) >= max(2, n // 2) and spread(ref[1]) <= self.cfg.height_max_spread:
-                self._segment = {"C": self.kf.T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
-                                 "normal": ref[0], "start": res.index}
-            return
-        if src != "map":
-            return
-        ts = self.scale_mode.track_map
-        if self._segment is None:  # remember the map; its height is computed only if a break comes
-            if np.count_nonzero(ts._b >= ts.min_parallax_deg) >= self.cfg.height_min_points:
-                self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
-                del self._height_snapshots[:-max(1, int(self.cfg.height_reference_maps))]
-            return
-        h = self._map_height(res.T_world_cam, ts._P, ts._b, self._segment["normal"])
-        if h is None:
-            return
-        self._segment["h"].append(h)
-        hs = self._segment["h"][-n:]  # the newest n, until they agree
-        if len(hs) < n or spread(hs) > self.cfg.height_max_spread:
-            return
-        h = float(np.median(hs))
-        lam = self._segment["h_ref"] / h
-        C = self._segment["C"]
+    def _rescale_segment(self, res: FrameResult, c) -> None:
+        """Apply a :class:`vo.height_segment.Correction`: the held frames, this one (``res``), the loop's
+        motion state and the track map scaled by ``c.lam`` about ``c.C``; the held frames are released."""
+        lam, C = c.lam, c.C
         log.info("frame %d: scale of frames %d..%d corrected by %.4f (camera height above the ground plane)",
-                 res.index, self._segment["start"], res.index, lam)
+                 res.index, c.start, res.index, lam)
 
         def move(T):
             T = T.copy()
@@ -647,25 +566,14 @@ class VisualOdometry:
         res.T_world_cam = move(res.T_world_cam)
         if res.points_world is not None:
             res.points_world = C + lam * (res.points_world - C)
-        res.message = (f"scale of frames {self._segment['start']}..{res.index} corrected x{lam:.4f} "
-                       "(ground-plane height)")
+        res.message = f"scale of frames {c.start}..{res.index} corrected x{lam:.4f} (ground-plane height)"
         if self._T_prev is not None:
             self._T_prev = move(self._T_prev)
         self._velocity = self._velocity.copy()
         self._velocity[:3, 3] *= lam
-        ts = self.scale_mode.track_map
-        ts._P = C + lam * (ts._P - C)
-        ts._c0 = C + lam * (ts._c0 - C)
-        ts.last_scale *= lam
-        if ts._depth_ref is not None:
-            ts._depth_ref *= lam
-        if ts.pairwise._pts is not None:
-            ts.pairwise._pts = ts.pairwise._pts * lam
-        ts.pairwise.last_scale *= lam
+        self.scale_mode.track_map.rescale_about(C, lam)
         self.last_scale *= lam
         res.scale *= lam
-        self._segment = None
-        self._height_snapshots = []
         self._release_pending(revise=False)
 
     def _hold(self, res: FrameResult, m: Matches | None, gt_pose=None) -> None:
@@ -675,8 +583,8 @@ class VisualOdometry:
         cap = int(self.cfg.max_pending_frames)
         if cap <= 0:
             return
-        if len(self._pending) >= cap and self._segment is not None:  # no correction in time: keep the prior
-            self._segment = None
+        if len(self._pending) >= cap and self.height.active:  # no correction in time: keep the prior
+            self.height.cancel()
             self._release_pending(revise=False)
             return  # this frame goes out right after them
         if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
@@ -812,10 +720,12 @@ class VisualOdometry:
             Xs = X[::step] * s
             res.points_world = Xs @ self.kf.T[:3, :3].T + self.kf.T[:3, 3]
         if self.scale_mode.track_map is not None and self.cfg.height_correction and self._initialised:
-            self._height_segment(res)
+            c = self.height.observe(self.scale_mode.track_map, self.kf.T, res.T_world_cam, res.index)
+            if c is not None:
+                self._rescale_segment(res, c)
         res.status, res.keyframe = "ok", True
         if self._pending:  # the map exists now: pose the frames that waited for it
-            if self._segment is None:
+            if not self.height.active:
                 self._release_pending(revise=True)
             else:  # a height-correction segment keeps holding them (the correction rescales them)
                 self._revise_pending()

@@ -225,6 +225,21 @@ class TrackMapScale:
         self._clear()
         self.pairwise.break_chain()
 
+    def map_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tracks' world points (M, 3) (NaN rows: not triangulated) and their parallax (M,) in degrees."""
+        return self._P, self._b
+
+    def rescale_about(self, C: np.ndarray, lam: float) -> None:
+        """Scale the map by ``lam`` about the world point ``C`` (points, first camera centres, baselines)."""
+        self._P = C + lam * (self._P - C)
+        self._c0 = C + lam * (self._c0 - C)
+        self.last_scale *= lam
+        if self._depth_ref is not None:
+            self._depth_ref *= lam
+        if self.pairwise._pts is not None:
+            self.pairwise._pts = self.pairwise._pts * lam
+        self.pairwise.last_scale *= lam
+
     def _resect(self, X_kf, R, t, xn_cur, f, parallax_deg):
         """Robust s with X_cur = R X_kf + s t through the normalised observations (see class docstring).
 
