@@ -605,66 +605,43 @@ class VisualOdometry:
         if gt_pose is not None and not np.all(np.isfinite(gt_pose)):
             gt_pose = None
         res = FrameResult(index=index, timestamp=float(timestamp), T_world_cam=np.eye(4), status="ok")
+        return self._finish(self._step(res, image, gt_pose, depth, error), t0)
+
+    def _step(self, res: FrameResult, image, gt_pose, depth, error) -> FrameResult:
+        """Track, then dispatch: first frame, low parallax, pure rotation, keyframe pair, or degraded."""
         if image is None:
             if not self._started:
                 # nothing to continue from yet: the first readable frame will start the map here
                 res.status, res.message = "failed", error or "unreadable image"
                 res.T_world_cam = self.T_first.copy()
-                return self._finish(res, t0)
-            return self._finish(self._degrade(res, error or "unreadable image", gt_pose, depth,
-                                              restart_keyframe=False), t0)
+                return res
+            return self._degrade(res, error or "unreadable image", gt_pose, depth, restart_keyframe=False)
         try:
             m = self.frontend.track(image)
         except Exception as exc:
             if not self._started:
                 res.status, res.message, res.T_world_cam = "failed", f"front end failed: {exc}", self.T_first.copy()
-                return self._finish(res, t0)
-            return self._finish(self._degrade(res, f"front end failed: {exc}", gt_pose, depth), t0)
+                return res
+            return self._degrade(res, f"front end failed: {exc}", gt_pose, depth)
         self._cur_matches = m
         self._cur_gt = gt_pose
         res.num_matches = len(m)
         res.num_features = m.num_features
         res.keypoints = m.cur
         if not self._started:
-            self._started = True
-            res.status, res.keyframe, res.message = "first", True, "first frame"
-            res.T_world_cam = self.T_first.copy()
-            self.frontend.accept(None)
-            self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-            res.num_features = len(self.frontend.current_keypoints())
-            res.keypoints = self.frontend.current_keypoints()
-            return self._finish(res, t0)
+            return self._first(res, gt_pose, depth)
         if len(m) < self.cfg.min_matches:
-            return self._finish(self._degrade(res, f"too few matches ({len(m)} < {self.cfg.min_matches})",
-                                              gt_pose, depth), t0)
+            return self._degrade(res, f"too few matches ({len(m)} < {self.cfg.min_matches})", gt_pose, depth)
         res.median_flow = m.median_flow()
         # only the triangulation scale depends on the first pair (it fixes the unit and the first points)
         waiting = not self._initialised and self.scale_mode.first_pair_fixes_unit
         need_flow = self.cfg.init_parallax_px if waiting else self.cfg.min_parallax_px
         if res.median_flow < need_flow:
-            res.status = "low_parallax"
-            res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need_flow} px" + \
-                (", waiting for the first pair" if waiting else "") + ")"
-            res.T_world_cam = self.kf.T.copy()
-            res.scale = self.last_scale
-            T = None
-            if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
-                T = self._skipped_pose(m, gt_pose, res)
-                if T is not None:
-                    res.message += "; pose estimated against the keyframe, keyframe kept"
-            if T is None and not waiting:
-                T = self._motion_prior_pose(m, gt_pose, res)
-                if T is not None:
-                    res.message += "; moved along the last direction of motion, keyframe kept"
-            if T is not None:
-                res.T_world_cam = T
-            self.frontend.skip()
-            return self._finish(res, t0)
+            return self._low_parallax(res, m, gt_pose, need_flow, waiting)
         try:
             est = self._estimate(m)
         except Exception as exc:  # never let one bad frame stop the run
-            return self._finish(self._degrade(res, f"estimation failed: {type(exc).__name__}: {exc}", gt_pose,
-                                              depth), t0)
+            return self._degrade(res, f"estimation failed: {type(exc).__name__}: {exc}", gt_pose, depth)
         res.iterations = est.num_iterations
         res.num_inliers = est.num_inliers
         res.inlier_ratio = est.num_inliers / max(len(m), 1)
@@ -675,45 +652,84 @@ class VisualOdometry:
             res.T_world_cam = self.kf.T.copy()
             res.scale = self.last_scale
             self.frontend.skip()
-            return self._finish(res, t0)
+            return res
         if not est.success:
-            return self._finish(self._degrade(res, f"no pose: {est.message or 'estimator failed'}", gt_pose,
-                                              depth), t0)
+            return self._degrade(res, f"no pose: {est.message or 'estimator failed'}", gt_pose, depth)
         need = max(self.cfg.min_inliers, int(np.ceil(self.cfg.min_inlier_ratio * len(m))))
         if est.num_inliers < need:
-            return self._finish(self._degrade(res, f"too few inliers ({est.num_inliers} < {need} of {len(m)})",
-                                              gt_pose, depth), t0)
+            return self._degrade(res, f"too few inliers ({est.num_inliers} < {need} of {len(m)})", gt_pose, depth)
         if est.degenerate == "pure_rotation":
-            res.status = "pure_rotation"
-            res.T_world_cam = self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
-            res.scale = self.last_scale
-            angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
-            # keep the keyframe while the rotation is moderate and its tracks survive, so a slow translation
-            # hidden under the rotation builds up a measurable baseline; else start a new keyframe here
-            if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self.kf.features:
-                res.keyframe = True
-                res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
-                res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
-                self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
-                self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-                # the tracks' world points stay valid (the camera centre did not move); pair points do not
-                self.scale_mode.rotation_keyframe()
-            else:
-                res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
-                res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
-                self.frontend.skip()
-            return self._finish(res, t0)
+            return self._pure_rotation(res, est, m, gt_pose, depth)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
-            return self._finish(self._degrade(
+            return self._degrade(
                 res, f"no cheirality majority ({est.cheirality_count} of {est.num_inliers} inliers in front)",
-                gt_pose, depth), t0)
+                gt_pose, depth)
+        return self._keyframe_pair(res, est, m, gt_pose, depth)
+
+    def _first(self, res: FrameResult, gt_pose, depth) -> FrameResult:
+        """The first readable frame: the first keyframe, at ``T_world_first``."""
+        self._started = True
+        res.status, res.keyframe, res.message = "first", True, "first frame"
+        res.T_world_cam = self.T_first.copy()
+        self.frontend.accept(None)
+        self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+        res.num_features = len(self.frontend.current_keypoints())
+        res.keypoints = self.frontend.current_keypoints()
+        return res
+
+    def _low_parallax(self, res: FrameResult, m: Matches, gt_pose, need_flow: float, waiting: bool) -> FrameResult:
+        """A frame with median flow below ``need_flow`` keeps the keyframe; its own pose is estimated against
+        it, or moved along the last direction of motion, or (``waiting`` for the first pair) the keyframe's."""
+        res.status = "low_parallax"
+        res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need_flow} px" + \
+            (", waiting for the first pair" if waiting else "") + ")"
+        res.T_world_cam = self.kf.T.copy()
+        res.scale = self.last_scale
+        T = None
+        if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
+            T = self._skipped_pose(m, gt_pose, res)
+            if T is not None:
+                res.message += "; pose estimated against the keyframe, keyframe kept"
+        if T is None and not waiting:
+            T = self._motion_prior_pose(m, gt_pose, res)
+            if T is not None:
+                res.message += "; moved along the last direction of motion, keyframe kept"
+        if T is not None:
+            res.T_world_cam = T
+        self.frontend.skip()
+        return res
+
+    def _pure_rotation(self, res: FrameResult, est: PoseEstimate, m: Matches, gt_pose, depth) -> FrameResult:
+        """A rotation explains the matches: the rotation (and E's scaled translation); the keyframe is kept
+        while the rotation is moderate and its tracks survive, so a slow translation hidden under it builds
+        up a measurable baseline; else the frame starts a new keyframe."""
+        res.status = "pure_rotation"
+        res.T_world_cam = self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
+        res.scale = self.last_scale
+        angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
+        if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self.kf.features:
+            res.keyframe = True
+            res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
+            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
+            self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+            # the tracks' world points stay valid (the camera centre did not move); pair points do not
+            self.scale_mode.rotation_keyframe()
+        else:
+            res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
+            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            self.frontend.skip()
+        return res
+
+    def _keyframe_pair(self, res: FrameResult, est: PoseEstimate, m: Matches, gt_pose, depth) -> FrameResult:
+        """A keyframe pair: scaled by the scale mode, its points handed out, the held frames posed on its map
+        (or rescaled by a height correction); the frame becomes the keyframe."""
         X, idx = self._points(est, m)
         s, measured = self.scale_mode.pair(self.kf, est, m, X, idx, gt_pose, self.last_scale)
         self.last_scale = s
         res.scale, res.scale_measured = s, measured
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        T_cur_kf = _pose(est.R, s * t)
-        res.T_world_cam = self.kf.T @ _inv(T_cur_kf)
+        res.T_world_cam = self.kf.T @ _inv(_pose(est.R, s * t))
         self._motion_dir = -(est.R.T @ t)  # direction of motion in the keyframe's camera frame
         if X.shape[0]:
             step = max(1, X.shape[0] // self.cfg.max_points_world)
@@ -731,5 +747,5 @@ class VisualOdometry:
                 self._revise_pending()
         self._initialised = True
         self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
-        self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-        return self._finish(res, t0)
+        self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+        return res
