@@ -205,3 +205,100 @@ def test_resection_start_is_not_one_dominant_near_point():
         got[share] = sc._resect(X, R, t, xn, 700.0, par)
     assert got[0.1] is not None and abs(got[0.1] - s_true) < 1e-6
     assert got[1.0] is None or abs(got[1.0] - s_true) > 1e-3
+
+
+def test_scale_modes_one_strategy_per_mode():
+    """vo.scale_modes: each --scale mode's strategy; gt lengths are ground-truth steps, none unit steps, and
+    the triangulation mode alone chains a track map, fixes the unit with the first pair and holds frames
+    whose length it could not measure."""
+    from types import SimpleNamespace
+
+    from vo.scale import SCALE_MODES
+    from vo.scale_modes import make_scale_mode
+
+    K = np.array([[700.0, 0, 320], [0, 700, 240], [0, 0, 1]])
+    modes = {name: make_scale_mode(name, K) for name in SCALE_MODES}
+    assert all(m.name == name for name, m in modes.items())
+    assert [n for n, m in modes.items() if m.track_map is not None] == ["triangulation"]
+    assert [n for n, m in modes.items() if m.first_pair_fixes_unit] == ["triangulation"]
+    tri, gt = modes["triangulation"], modes["gt"]
+    assert tri.waits(False, True) and tri.waits(True, False) and not tri.waits(True, True)
+    assert gt.waits(False, True) and not gt.waits(True, False)
+    assert not modes["none"].waits(False, False) and not modes["depth"].waits(False, False)
+    cur = np.eye(4)
+    cur[:3, 3] = [0.0, 0.0, 2.5]
+    kf = SimpleNamespace(T=np.eye(4), gt=np.eye(4), depth=None)
+    assert gt.pair(kf, None, None, None, None, cur, 7.0) == (2.5, True)
+    assert gt.pair(kf, None, None, None, None, None, 7.0) == (7.0, False)
+    assert gt.offchain(kf, None, None, None, None, cur) == 2.5
+    assert modes["none"].pair(kf, None, None, None, None, cur, 7.0) == (1.0, True)
+    assert modes["none"].offchain(kf, None, None, None, None, cur) is None
+
+
+def test_track_map_rescale_about_a_point():
+    """TrackMapScale.rescale_about(C, lam): map points and first centres scale about C, baselines by lam."""
+    P = _street(6)
+    T = _camera_path([1.0, 1.2], 0.0)
+    sc = TrackMapScale()
+    s = _chain(sc, T, P, np.arange(len(P)))
+    P0, b0 = (a.copy() for a in sc.map_points())
+    C = np.array([1.0, -2.0, 3.0])
+    sc.rescale_about(C, 2.0)
+    P1, b1 = sc.map_points()
+    ok = np.isfinite(P0[:, 0])
+    assert ok.sum() > 10
+    np.testing.assert_allclose(P1[ok], C + 2.0 * (P0[ok] - C))
+    np.testing.assert_array_equal(b1, b0)
+    assert sc.last_scale == 2.0 * s[-1]
+
+
+def test_height_segment_waits_for_a_break():
+    """vo.height_segment.HeightSegment: maps that link (source "map") are only remembered; without a break
+    no segment starts and no correction comes."""
+    from types import SimpleNamespace
+
+    from vo.height_segment import HeightSegment
+
+    hs = HeightSegment(min_points=5)
+    P = np.c_[np.linspace(-5, 5, 50), np.full(50, 1.5), np.linspace(4, 30, 50)]
+    tm = SimpleNamespace(last_source="map", min_parallax_deg=0.5, map_points=lambda: (P, np.full(50, 3.0)))
+    for i in range(5):
+        assert hs.observe(tm, np.eye(4), np.eye(4), i) is None
+    assert not hs.active and len(hs._snapshots) == 5
+    hs.cancel()
+    assert not hs.active
+
+
+def test_height_segment_corrects_a_break_to_the_height_before_it():
+    """A break (source "depth_prior") after maps whose floor is 1.5 below the camera, then maps in other
+    units (floor 3.0 below): once ``samples`` heights agree the correction is 1.5 / 3.0 about the last
+    keyframe's centre before the break, and the segment ends."""
+    from types import SimpleNamespace
+
+    from vo.height_segment import HeightSegment
+
+    rng = np.random.default_rng(0)
+
+    def floor(h):
+        return np.c_[rng.uniform(-3, 3, 300) * h, np.full(300, h), rng.uniform(3, 9, 300) * h]
+
+    hs = HeightSegment(min_points=100, samples=2)
+    tm = SimpleNamespace(last_source="map", min_parallax_deg=0.5)
+    for i in range(3):
+        P = floor(1.5)
+        tm.map_points = lambda P=P: (P, np.full(len(P), 3.0))
+        assert hs.observe(tm, np.eye(4), np.eye(4), i) is None
+    T_kf = np.eye(4)
+    T_kf[:3, 3] = [1.0, 0.0, 2.0]
+    tm.last_source = "depth_prior"
+    assert hs.observe(tm, T_kf, np.eye(4), 3) is None and hs.active
+    tm.last_source = "map"
+    out = []
+    for i in range(4, 6):
+        P = floor(3.0)
+        tm.map_points = lambda P=P: (P, np.full(len(P), 3.0))
+        out.append(hs.observe(tm, np.eye(4), np.eye(4), i))
+    assert out[0] is None and out[1] is not None and not hs.active
+    c = out[1]
+    assert c.start == 3 and abs(c.lam - 0.5) < 1e-6
+    np.testing.assert_array_equal(c.C, [1.0, 0.0, 2.0])
