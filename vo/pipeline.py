@@ -33,6 +33,7 @@ import numpy as np
 
 from vo.frontend import Frontend, Matches, make_frontend
 from vo.height_segment import HeightSegment
+from vo.held_frames import HeldFrames
 from vo.scale import SCALE_MODES
 
 log = logging.getLogger("vo.pipeline")
@@ -364,10 +365,8 @@ class VisualOdometry:
         self._cur_gt = None  # ... and its ground-truth pose (held with it when it waits for the first pair)
         # frames after a break of the track chain are held until the camera height rescales them
         self.height = HeightSegment.from_config(self.cfg)
-        # (FrameResult, Matches or None, keyframe index, gt pose or None) of held frames (provisional poses);
-        # with matches: to be posed on the next pair's map (before the first pair, or after a break of the chain)
-        self._pending = []
-        self._released = []  # FrameResults whose provisional pose became final (take_released)
+        # frames whose poses may still change (provisional), released in order (take_released)
+        self.held = HeldFrames(self.cfg.max_pending_frames)
 
     # -- helpers -----------------------------------------------------------------------------------------
     def _finish(self, res: FrameResult, t0: float) -> FrameResult:
@@ -382,7 +381,7 @@ class VisualOdometry:
         waits = self.scale_mode.waits(self._initialised, res.scale_measured)
         revisable = (waits and not res.keyframe and res.status in ("low_parallax", "pure_rotation")
                      and m is not None and len(m) >= self.cfg.min_matches)
-        if revisable or self._pending or self.height.active:  # later frames wait too (order kept)
+        if revisable or len(self.held) or self.height.active:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None, self._cur_gt if revisable else None)
         self._cur_gt = None
         if self._T_prev is not None:
@@ -396,8 +395,8 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
-        if self._pending and not self.height.active:  # frames held for the next pair's map refer to the old
-            self._release_pending(revise=False)  # keyframe: they keep their poses
+        if len(self.held) and not self.height.active:  # frames held for the next pair's map refer to the old
+            self.held.release_all()  # keyframe: they keep their poses
         self.kf = KeyframeState(index, T, gt_pose, depth, len(self.frontend.current_keypoints()))
 
     def _degrade(self, res: FrameResult, why: str, gt_pose, depth, restart_keyframe: bool = True) -> FrameResult:
@@ -517,33 +516,22 @@ class VisualOdometry:
         order. A caller that writes poses as it goes holds provisional frames until released.
         """
         if final:
-            self._release_pending(revise=False)
-        out, self._released = self._released, []
-        return out
+            self.held.release_all()
+        return self.held.take_released()
 
     def _revise_pending(self) -> None:
         """Pose the held frames matched to the current keyframe on the map of the pair just measured (the
         keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
-        for i, (res, m, kf, gt) in enumerate(self._pending):
-            if m is None or kf != self.kf.index:
-                continue
-            T = self._skipped_pose(m, gt, res)
-            if T is None:
-                T = self._motion_prior_pose(m, gt, res)
-            if T is not None:
-                res.T_world_cam = _orthonormalise(T)
-                res.message += ("; pose estimated against the first keyframe after the first pair"
-                                if not self._initialised else
-                                "; pose estimated against its keyframe on the next pair's map")
-            self._pending[i] = (res, None, kf, None)
+        note = ("; pose estimated against the first keyframe after the first pair" if not self._initialised else
+                "; pose estimated against its keyframe on the next pair's map")
+        self.held.revise(self.kf.index, self._offchain_pose, note)
 
-    def _release_pending(self, revise: bool) -> None:
-        if revise:
-            self._revise_pending()
-        for res, *_ in self._pending:
-            res.provisional = False
-            self._released.append(res)
-        self._pending = []
+    def _offchain_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
+        """A held frame's pose against the keyframe: estimated, or along the last motion; None: neither."""
+        T = self._skipped_pose(m, gt_pose, res)
+        if T is None:
+            T = self._motion_prior_pose(m, gt_pose, res)
+        return None if T is None else _orthonormalise(T)
 
     # -- height correction of a segment whose scale came from a prior ----------------------------------
     def _rescale_segment(self, res: FrameResult, c) -> None:
@@ -558,7 +546,7 @@ class VisualOdometry:
             T[:3, 3] = C + lam * (T[:3, 3] - C)
             return T
 
-        for r, *_ in self._pending:
+        for r in self.held.results():
             r.T_world_cam = move(r.T_world_cam)
             if r.points_world is not None:
                 r.points_world = C + lam * (r.points_world - C)
@@ -574,28 +562,19 @@ class VisualOdometry:
         self.scale_mode.track_map.rescale_about(C, lam)
         self.last_scale *= lam
         res.scale *= lam
-        self._release_pending(revise=False)
+        self.held.release_all()
 
     def _hold(self, res: FrameResult, m: Matches | None, gt_pose=None) -> None:
         """Keep a frame whose pose may still change: before the first pair it is re-estimated then (with its
         matches ``m``), in a height-correction segment it is rescaled, else it only keeps its place in the
         order (``m`` None). At most ``max_pending_frames`` are held."""
-        cap = int(self.cfg.max_pending_frames)
-        if cap <= 0:
+        if self.held.cap <= 0:
             return
-        if len(self._pending) >= cap and self.height.active:  # no correction in time: keep the prior
+        if self.held.full() and self.height.active:  # no correction in time: keep the prior
             self.height.cancel()
-            self._release_pending(revise=False)
+            self.held.release_all()
             return  # this frame goes out right after them
-        if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
-            old, *_ = self._pending.pop(0)
-            old.provisional = False
-            self._released.append(old)
-        res.provisional = True
-        self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
-                                                                  m.ref_ids.copy(), m.cur_ids.copy(),
-                                                                  m.num_features), self.kf.index,
-                               gt_pose))
+        self.held.hold(res, m, self.kf.index, gt_pose)
 
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -740,11 +719,10 @@ class VisualOdometry:
             if c is not None:
                 self._rescale_segment(res, c)
         res.status, res.keyframe = "ok", True
-        if self._pending:  # the map exists now: pose the frames that waited for it
-            if not self.height.active:
-                self._release_pending(revise=True)
-            else:  # a height-correction segment keeps holding them (the correction rescales them)
-                self._revise_pending()
+        if len(self.held):  # the map exists now: pose the frames that waited for it
+            self._revise_pending()
+            if not self.height.active:  # (a height-correction segment keeps holding them: it rescales them)
+                self.held.release_all()
         self._initialised = True
         self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
         self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
