@@ -351,7 +351,7 @@ class VisualOdometry:
         # estimating them leaves the keyframe chain's random draws, and so its poses, unchanged
         self.rng_offchain = np.random.default_rng(None if self.cfg.seed is None else [int(self.cfg.seed), 1])
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
-        from vo.scale_modes import make_scale_mode
+        from vo.scale_modes import make_scale_mode  # (vo.scale_modes imports this module's helpers)
 
         self.scale_mode = make_scale_mode(self.cfg.scale, self.K)
         self.last_scale = 1.0
