@@ -326,7 +326,7 @@ def test_kitti_excerpt_runs_with_bounded_ate(tmp_path):
     assert _ate(s) < 0.1
 
 
-def _rotation_with_slow_translation(nonkf_translation):
+def _rotation_with_slow_translation():
     """Keyframe, then a frame rotated by 4 deg that also moved 2 cm sideways (points 5-20 m away: 0.5-2 px of
     parallax, so the estimator calls it pure rotation; nearly exact matches, so E still has the direction);
     ground-truth scale. Returns (result, true centre)."""
@@ -346,8 +346,7 @@ def _rotation_with_slow_translation(nonkf_translation):
 
     T2 = np.eye(4)
     T2[:3, :3], T2[:3, 3] = R.T, c
-    cfg = VOConfig(scale="gt", nonkf_translation=nonkf_translation,
-                   rotation_keyframe_translation=nonkf_translation)
+    cfg = VOConfig(scale="gt")
     vo = VisualOdometry(K, (640, 480), None, cfg, frontend=_TwoViewFrontend(x1, x2, lambda: x2 + noise))
     vo.process(0, 0.0, np.zeros((480, 640), np.uint8), gt_pose=np.eye(4))
     return vo.process(1, 0.1, np.zeros((480, 640), np.uint8), gt_pose=T2), c
@@ -356,18 +355,15 @@ def _rotation_with_slow_translation(nonkf_translation):
 def test_pure_rotation_frame_keeps_a_slow_translation():
     """A frame the estimator calls pure rotation still gets E's translation direction, scaled (here by the
     ground-truth step): its centre lands near the true one instead of staying at the keyframe."""
-    r, c = _rotation_with_slow_translation(True)
+    r, c = _rotation_with_slow_translation()
     assert r.status == "pure_rotation"
     assert np.linalg.norm(r.T_world_cam[:3, 3] - c) < 0.3 * np.linalg.norm(c)
-    r0, _ = _rotation_with_slow_translation(False)
-    assert r0.status == "pure_rotation"
-    np.testing.assert_allclose(r0.T_world_cam[:3, 3], 0.0, atol=1e-12)
 
 
 def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
     """Keyframe, a forward step of 1 m (a keyframe pair), then a frame that moved 1 cm further (< 0.5 px:
     no estimate at all): with ground-truth scale it moves 1 cm along the last direction of motion instead
-    of staying at the keyframe (skip_motion_prior=False)."""
+    of staying at the keyframe."""
     rng = np.random.default_rng(2)
     K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
     X = np.c_[rng.uniform(-8, 8, 400), rng.uniform(-4, 4, 400), rng.uniform(10, 40, 400)]
@@ -400,19 +396,16 @@ def test_low_parallax_frame_without_estimate_moves_along_the_last_motion():
         def current_keypoints(self):
             return views[self.kf]
 
-    out = {}
-    for prior in (True, False):
-        vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="gt", skip_motion_prior=prior), frontend=Fixed())
-        gts = []
-        for c in centres:
-            T = np.eye(4)
-            T[:3, 3] = c
-            gts.append(T)
-        rs = [vo.process(i, 0.1 * i, np.zeros((480, 640), np.uint8), gt_pose=gts[i]) for i in range(3)]
-        assert rs[1].status == "ok" and rs[2].status == "low_parallax"
-        out[prior] = rs[2].T_world_cam[:3, 3]
-    assert np.linalg.norm(out[True] - centres[2]) < 2e-3
-    np.testing.assert_allclose(out[False], out[True] - np.array([0, 0, 0.01]), atol=2e-3)
+    vo = VisualOdometry(K, (640, 480), None, VOConfig(scale="gt"), frontend=Fixed())
+    gts = []
+    for c in centres:
+        T = np.eye(4)
+        T[:3, 3] = c
+        gts.append(T)
+    rs = [vo.process(i, 0.1 * i, np.zeros((480, 640), np.uint8), gt_pose=gts[i]) for i in range(3)]
+    assert rs[1].status == "ok" and rs[2].status == "low_parallax"
+    # 1 cm from the keyframe (centres[1]): within 2 mm of the true centre
+    assert np.linalg.norm(rs[2].T_world_cam[:3, 3] - centres[2]) < 2e-3
 
 
 @pytest.fixture(scope="module")

@@ -32,8 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vo.frontend import FRONTENDS, Frontend, Matches, make_frontend
-from vo.height import spread
-from vo.scale import SCALE_MODES, TrackMapScale, depth_scale, gt_step_scale
+from vo.height_segment import HeightSegment
+from vo.held_frames import HeldFrames
+from vo.scale import SCALE_MODES
 
 log = logging.getLogger("vo.pipeline")
 # degraded frames are reported in metrics.json and the recording; no stderr output unless configured
@@ -64,18 +65,9 @@ class VOConfig:
     min_inlier_ratio: float = 0.25
     min_cheirality_ratio: float = 0.5
     # frames skipped for low parallax still get a pose of their own: the two-view estimate against the
-    # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept); below this
-    # median flow (px) the keyframe pose is kept as before. None: always keep the keyframe pose
-    skip_pose_min_flow_px: float | None = 0.5
-    # frames off the keyframe chain that the estimator calls pure rotation (a rotation explains the
-    # matches as well as E: little parallax, not necessarily no translation) take the translation direction
-    # from E's decomposition and its length from the scale mode (ground truth / map points), so a slow
-    # translation is not dropped; a truly static camera gets length ~0. False: rotation only, as before
-    nonkf_translation: bool = True
-    # low-parallax frames without a usable estimate (the estimator saw no motion) move along the last
-    # keyframe pair's direction of motion by the scale mode's length; False: the keyframe pose is kept
-    skip_motion_prior: bool = True
-    rotation_keyframe_translation: bool = True  # the same for a pure-rotation frame that becomes a keyframe
+    # keyframe (scaled like a keyframe pair, but the keyframe, map and scale chain are kept) from this
+    # median flow (px) on; below it, or without a usable estimate, they move along the last direction of motion
+    skip_pose_min_flow_px: float = 0.5
     # triangulation scale: frames before the first pair (too little parallax yet), and off-chain frames
     # whose translation the map cannot measure, are held back, up to this many, and get their poses against
     # their keyframe on the next pair's map (VisualOdometry.take_released); 0: they keep the keyframe pose.
@@ -201,6 +193,32 @@ def _normalise(px: np.ndarray, K: np.ndarray) -> np.ndarray:
         (np.linalg.solve(K, np.c_[px, np.ones(len(px))].T).T)[:, :2]
 
 
+def pair_points(est: PoseEstimate, m: Matches, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulated inlier points of an estimate (keyframe frame, |t| = 1) and their match indices."""
+    if est.points3d is not None and est.points3d_index is not None and len(est.points3d):
+        return est.points3d.reshape(-1, 3), np.asarray(est.points3d_index, dtype=np.int64)
+    idx = np.flatnonzero(est.inliers)
+    if idx.size == 0:
+        return np.zeros((0, 3)), idx
+    from ransac.geometry import triangulate
+
+    X, d1, d2 = triangulate(est.R, est.t, _normalise(m.ref[idx], K), _normalise(m.cur[idx], K))
+    ok = (d1 > 0) & (d2 > 0)
+    return np.asarray(X)[ok], idx[ok]
+
+
+@dataclass
+class KeyframeState:
+    """The loop's keyframe: frame index, T_world_cam, ground-truth pose and depth image (None: unknown),
+    and how many features it had."""
+
+    index: int = -1
+    T: np.ndarray | None = None
+    gt: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    features: int = 0
+
+
 def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.ndarray | None, cfg: VOConfig,
                   rng: np.random.Generator) -> PoseEstimate:
     """Our RANSAC (:func:`ransac.estimate_relative_pose`): 5-point (or 8-point) E, Sampson scoring, PROSAC."""
@@ -315,7 +333,8 @@ class VisualOdometry:
 
     ``T_world_first`` is the pose given to the first frame (identity, or the first GT pose so that estimate
     and ground truth share a frame in recordings). ``frontend`` may be passed ready-made (tests inject
-    faulty ones); otherwise it is built from ``config.frontend``.
+    faulty ones); otherwise it is built from ``config.frontend``. The scale of each step comes from the
+    strategy of ``config.scale`` (:mod:`vo.scale_modes`, ``self.scale_mode``).
     """
 
     def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
@@ -332,26 +351,22 @@ class VisualOdometry:
         # estimating them leaves the keyframe chain's random draws, and so its poses, unchanged
         self.rng_offchain = np.random.default_rng(None if self.cfg.seed is None else [int(self.cfg.seed), 1])
         self.T_first = np.eye(4) if T_world_first is None else np.asarray(T_world_first, dtype=np.float64)
-        self.tri_scale = TrackMapScale()
+        from vo.scale_modes import make_scale_mode  # (vo.scale_modes imports this module's helpers)
+
+        self.scale_mode = make_scale_mode(self.cfg.scale, self.K)
         self.last_scale = 1.0
         self._started = False
         self._initialised = False  # a first pair with enough parallax has been accepted
         self._T_prev = None  # pose of the previous frame
         self._velocity = np.eye(4)  # T_prev_cur of the last frame step (camera motion, prev <- cur)
-        self._kf_T = None
-        self._kf_gt = None
-        self._kf_depth = None
-        self._kf_index = -1
-        self._kf_features = 0
+        self.kf = KeyframeState()
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
         self._cur_gt = None  # ... and its ground-truth pose (held with it when it waits for the first pair)
-        self._segment = None  # frames since a chain break, held until the height correction (or None)
-        self._height_snapshots = []  # (points, parallax, T_world_kf) of the last maps (for a break)
-        # (FrameResult, Matches or None, keyframe index, gt pose or None) of held frames (provisional poses);
-        # with matches: to be posed on the next pair's map (before the first pair, or after a break of the chain)
-        self._pending = []
-        self._released = []  # FrameResults whose provisional pose became final (take_released)
+        # frames after a break of the track chain are held until the camera height rescales them
+        self.height = HeightSegment.from_config(self.cfg)
+        # frames whose poses may still change (provisional), released in order (take_released)
+        self.held = HeldFrames(self.cfg.max_pending_frames)
 
     # -- helpers -----------------------------------------------------------------------------------------
     def _finish(self, res: FrameResult, t0: float) -> FrameResult:
@@ -363,11 +378,10 @@ class VisualOdometry:
         # after a break of the track chain: its tracks have no points) waits for the next pair's map
         # (with the gt scale, frames before the first pair wait too: their motion is too small for a direction
         # of its own, the first pair's direction then places them at their ground-truth distance)
-        waits = ((self.cfg.scale == "triangulation" and (not self._initialised or not res.scale_measured))
-                 or (self.cfg.scale == "gt" and not self._initialised))
+        waits = self.scale_mode.waits(self._initialised, res.scale_measured)
         revisable = (waits and not res.keyframe and res.status in ("low_parallax", "pure_rotation")
                      and m is not None and len(m) >= self.cfg.min_matches)
-        if revisable or self._pending or self._segment is not None:  # later frames wait too (order kept)
+        if revisable or len(self.held) or self.height.active:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None, self._cur_gt if revisable else None)
         self._cur_gt = None
         if self._T_prev is not None:
@@ -381,10 +395,9 @@ class VisualOdometry:
         return res
 
     def _set_keyframe(self, index, T, gt_pose, depth) -> None:
-        if self._pending and self._segment is None:  # frames held for the next pair's map refer to the old
-            self._release_pending(revise=False)  # keyframe: they keep their poses
-        self._kf_T, self._kf_gt, self._kf_depth, self._kf_index = T, gt_pose, depth, index
-        self._kf_features = len(self.frontend.current_keypoints())
+        if len(self.held) and not self.height.active:  # frames held for the next pair's map refer to the old
+            self.held.release_all()  # keyframe: they keep their poses
+        self.kf = KeyframeState(index, T, gt_pose, depth, len(self.frontend.current_keypoints()))
 
     def _degrade(self, res: FrameResult, why: str, gt_pose, depth, restart_keyframe: bool = True) -> FrameResult:
         """Constant-velocity pose for a frame whose motion could not be estimated."""
@@ -398,43 +411,14 @@ class VisualOdometry:
             except Exception as exc:  # a broken front end must not stop the run
                 log.warning("frame %d: front end could not restart: %s", res.index, exc)
             self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
-            self.tri_scale.break_chain()
+            self.scale_mode.break_chain()
         return res
 
     def _estimate(self, m: Matches, rng: np.random.Generator | None = None) -> PoseEstimate:
         return self.estimator(m.ref, m.cur, self.K, m.scores, self.rng if rng is None else rng)
 
     def _points(self, est: PoseEstimate, m: Matches):
-        """Triangulated inlier points (keyframe frame, |t| = 1) and their match indices."""
-        if est.points3d is not None and est.points3d_index is not None and len(est.points3d):
-            return est.points3d.reshape(-1, 3), np.asarray(est.points3d_index, dtype=np.int64)
-        idx = np.flatnonzero(est.inliers)
-        if idx.size == 0:
-            return np.zeros((0, 3)), idx
-        from ransac.geometry import triangulate
-
-        X, d1, d2 = triangulate(est.R, est.t, _normalise(m.ref[idx], self.K), _normalise(m.cur[idx], self.K))
-        ok = (d1 > 0) & (d2 > 0)
-        return np.asarray(X)[ok], idx[ok]
-
-    def _scale(self, est, m, X, idx, gt_pose) -> tuple[float, bool]:
-        mode = self.cfg.scale
-        if mode == "none":
-            return 1.0, True
-        if mode == "gt":
-            s = gt_step_scale(self._kf_gt, gt_pose)
-            return (s, True) if s is not None else (self.last_scale, False)
-        if mode == "depth":
-            s = depth_scale(self._kf_depth, m.ref[idx], X)
-            return (s, True) if s is not None else (self.last_scale, False)
-        inl = np.flatnonzero(est.inliers)
-        lookup = np.full(len(m), -1, dtype=np.int64)
-        lookup[inl] = np.arange(inl.size)
-        pidx = lookup[idx]
-        keep = pidx >= 0
-        return self.tri_scale.update(T_world_kf=self._kf_T, R=est.R, t=est.t, xn_ref=_normalise(m.ref[inl], self.K),
-                                     xn_cur=_normalise(m.cur[inl], self.K), ids=m.cur_ids[inl],
-                                     f=0.5 * (self.K[0, 0] + self.K[1, 1]), points=X[keep], points_index=pidx[keep])
+        return pair_points(est, m, self.K)
 
     def _rotation_translation(self, est: PoseEstimate, m: Matches):
         """(R, unit t) of a "pure rotation" estimate from its essential matrix, or None. The rotation-only
@@ -468,33 +452,17 @@ class VisualOdometry:
             return None
         return R, t / max(np.linalg.norm(t), 1e-300)
 
-    def _offchain_scale(self, est: PoseEstimate, m: Matches, R, t, gt_pose, depth) -> float | None:
-        """Length of kf -> cur for a frame that does not become a keyframe (no state changes)."""
-        mode = self.cfg.scale
-        if mode == "gt":
-            return gt_step_scale(self._kf_gt, gt_pose)
-        if mode == "depth":
-            if est.degenerate == "pure_rotation":
-                return None
-            X, idx = self._points(est, m)
-            return depth_scale(self._kf_depth, m.ref[idx], X)
-        if mode == "triangulation":
-            inl = np.flatnonzero(est.inliers)
-            return self.tri_scale.measure(T_world_kf=self._kf_T, R=R, t=t, xn_cur=_normalise(m.cur[inl], self.K),
-                                          ids=m.cur_ids[inl], f=0.5 * (self.K[0, 0] + self.K[1, 1]))
-        return None  # "none": unit steps are per keyframe pair
-
-    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray:
-        """Pose of a "pure rotation" frame that keeps its keyframe: the rotation, plus E's translation
-        direction scaled by the scale mode when ``nonkf_translation`` (else, or without a length, none)."""
-        if self.cfg.nonkf_translation:
-            rt = self._rotation_translation(est, m)
-            if rt is not None:
-                s = self._offchain_scale(est, m, rt[0], rt[1], gt_pose, depth)
-                if s is not None:
-                    res.scale, res.scale_measured = s, True
-                    return self._kf_T @ _inv(_pose(rt[0], s * rt[1]))
-        return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, res: FrameResult) -> np.ndarray:
+        """Pose of a "pure rotation" frame (a rotation explains the matches as well as E: little parallax,
+        not necessarily no translation): the rotation, plus E's translation direction scaled by the scale
+        mode, so a slow translation is kept (~0 for a static camera); without a length, the rotation only."""
+        rt = self._rotation_translation(est, m)
+        if rt is not None:
+            s = self.scale_mode.offchain(self.kf, est, m, rt[0], rt[1], gt_pose)
+            if s is not None:
+                res.scale, res.scale_measured = s, True
+                return self.kf.T @ _inv(_pose(rt[0], s * rt[1]))
+        return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
 
     def _motion_prior_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
         """Pose of a low-parallax frame with no usable estimate (too little motion for one): the keyframe's
@@ -503,19 +471,13 @@ class VisualOdometry:
         d = self._motion_dir
         if d is None:
             return None
-        mode = self.cfg.scale
-        s = None
-        if mode == "gt":
-            s = gt_step_scale(self._kf_gt, gt_pose)
-        elif mode == "triangulation" and len(m):
-            s = self.tri_scale.measure(T_world_kf=self._kf_T, R=np.eye(3), t=-d, xn_cur=_normalise(m.cur, self.K),
-                                       ids=m.cur_ids, f=0.5 * (self.K[0, 0] + self.K[1, 1]))
+        s = self.scale_mode.along(self.kf, m, d, gt_pose)
         if s is None:
             return None
         res.scale, res.scale_measured = s, True
-        return self._kf_T @ _inv(_pose(np.eye(3), -s * d))
+        return self.kf.T @ _inv(_pose(np.eye(3), -s * d))
 
-    def _skipped_pose(self, m: Matches, gt_pose, depth, res: FrameResult) -> np.ndarray | None:
+    def _skipped_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
         """Pose of a frame that stays off the keyframe chain (low parallax): kf -> cur estimated like a
         keyframe pair and scaled by the scale mode, without touching the keyframe, map or scale chain.
         None when it cannot be estimated reliably (then the caller keeps the keyframe pose)."""
@@ -532,15 +494,15 @@ class VisualOdometry:
         res.inlier_ratio = est.num_inliers / max(len(m), 1)
         res.inlier_mask = est.inliers if est.inliers.shape[0] == len(m) else None
         if est.degenerate == "pure_rotation":
-            return self._rotation_pose(est, m, gt_pose, depth, res)
+            return self._rotation_pose(est, m, gt_pose, res)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
             return None
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        s = self._offchain_scale(est, m, est.R, t, gt_pose, depth)
+        s = self.scale_mode.offchain(self.kf, est, m, est.R, t, gt_pose)
         if s is None:  # "none", or no measurement: rotation only
-            return self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
+            return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
         res.scale, res.scale_measured = s, True
-        return self._kf_T @ _inv(_pose(est.R, s * t))
+        return self.kf.T @ _inv(_pose(est.R, s * t))
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Held-back frames whose poses are now final, oldest first (``final``: all still held, as they are).
@@ -554,128 +516,37 @@ class VisualOdometry:
         order. A caller that writes poses as it goes holds provisional frames until released.
         """
         if final:
-            self._release_pending(revise=False)
-        out, self._released = self._released, []
-        return out
+            self.held.release_all()
+        return self.held.take_released()
 
     def _revise_pending(self) -> None:
         """Pose the held frames matched to the current keyframe on the map of the pair just measured (the
         keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
-        for i, (res, m, kf, gt) in enumerate(self._pending):
-            if m is None or kf != self._kf_index:
-                continue
-            T = self._skipped_pose(m, gt, None, res)
-            if T is None and self.cfg.skip_motion_prior:
-                T = self._motion_prior_pose(m, gt, res)
-            if T is not None:
-                res.T_world_cam = _orthonormalise(T)
-                res.message += ("; pose estimated against the first keyframe after the first pair"
-                                if not self._initialised else
-                                "; pose estimated against its keyframe on the next pair's map")
-            self._pending[i] = (res, None, kf, None)
+        note = ("; pose estimated against the first keyframe after the first pair" if not self._initialised else
+                "; pose estimated against its keyframe on the next pair's map")
+        self.held.revise(self.kf.index, self._offchain_pose, note)
 
-    def _release_pending(self, revise: bool) -> None:
-        if revise:
-            self._revise_pending()
-        for res, *_ in self._pending:
-            res.provisional = False
-            self._released.append(res)
-        self._pending = []
+    def _offchain_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
+        """A held frame's pose against the keyframe: estimated, or along the last motion; None: neither."""
+        T = self._skipped_pose(m, gt_pose, res)
+        if T is None:
+            T = self._motion_prior_pose(m, gt_pose, res)
+        return None if T is None else _orthonormalise(T)
 
     # -- height correction of a segment whose scale came from a prior ----------------------------------
-    def _map_points_in(self, T_world_kf, P, b) -> np.ndarray | None:
-        """Map points ``P`` (world) of triangulation parallax ``b`` >= the chain's in keyframe
-        ``T_world_kf``'s camera frame, or None when fewer than ``height_min_points``."""
-        ok = np.isfinite(P[:, 0]) & (b >= self.tri_scale.min_parallax_deg) if P.shape[0] else np.zeros(0, bool)
-        if ok.sum() < self.cfg.height_min_points:
-            return None
-        return (P[ok] - T_world_kf[:3, 3]) @ T_world_kf[:3, :3]
-
-    def _ground_reference(self) -> tuple[np.ndarray, list[float]] | None:
-        """World-frame ground normal and the camera heights above the ground of the maps remembered before
-        a break (``_height_snapshots``), or None when fewer than two maps show the ground.
-
-        Each map's own plane gives a normal; their mean is the floor's normal in the world, and every
-        height (before and after the break) is then measured along it: a single map's plane is tilted by
-        about a degree by its triangulation errors, which its height (extrapolated from floor points
-        metres ahead) multiplies into several per cent.
-        """
-        from vo.ground import ground_plane, height_along
-
-        maps = [(Pc, T) for Pc, T in ((self._map_points_in(T, P, b), T) for P, b, T in self._height_snapshots)
-                if Pc is not None]
-        normals = []
-        for Pc, T in maps:
-            plane = ground_plane(Pc, min_inliers=self.cfg.height_min_inliers)
-            if plane is not None:
-                normals.append(T[:3, :3] @ plane[0])
-        if len(normals) < 2:
-            return None
-        n = np.mean(normals, axis=0)
-        n /= np.linalg.norm(n)
-        hs = [h for h in (height_along(Pc, T[:3, :3].T @ n, min_inliers=self.cfg.height_min_inliers)
-                          for Pc, T in maps) if h is not None]
-        return n, hs
-
-    def _map_height(self, T_world_kf, P, b, normal_world) -> float | None:
-        """Camera height of keyframe ``T_world_kf`` above the ground of normal ``normal_world`` among map
-        points ``P`` (world, parallax ``b``; map units, :func:`vo.ground.height_along`), or None."""
-        from vo.ground import height_along
-
-        Pc = self._map_points_in(T_world_kf, P, b)
-        if Pc is None:
-            return None
-        return height_along(Pc, T_world_kf[:3, :3].T @ normal_world, min_inliers=self.cfg.height_min_inliers)
-
-    def _height_segment(self, res: FrameResult) -> None:
-        """Triangulation scale across a break of the track chain (see ``VOConfig.height_correction``).
-
-        A pair that no tracked point links to the earlier ones gets its baseline from a prior (the scene's
-        median depth, :class:`vo.scale.TrackMapScale`); from there on the frames are held. Once the new
-        map holds a ground plane, the segment is rescaled about the last keyframe before the break so that
-        the camera's height above it equals the height measured on the map before the break, and released.
-        """
-        src = self.tri_scale.last_source
-        n = int(self.cfg.height_samples)
-        if src in ("depth_prior", "last"):
-            if self._segment is not None:
-                # a second break inside the segment (e.g. the first pairs after a turn had too little
-                # parallax to link the next): its frames are chained to the held ones by the prior, so one
-                # correction still serves all of them; heights of the map before it are in other units
-                self._segment["h"] = []
-                return
-            ref = self._ground_reference()
-            if ref is not None and len(ref[1]) >= max(2, n // 2) and spread(ref[1]) <= self.cfg.height_max_spread:
-                self._segment = {"C": self._kf_T[:3, 3].copy(), "h_ref": float(np.median(ref[1])), "h": [],
-                                 "normal": ref[0], "start": res.index}
-            return
-        if src != "map":
-            return
-        ts = self.tri_scale
-        if self._segment is None:  # remember the map; its height is computed only if a break comes
-            if np.count_nonzero(ts._b >= ts.min_parallax_deg) >= self.cfg.height_min_points:
-                self._height_snapshots.append((ts._P, ts._b, res.T_world_cam.copy()))
-                del self._height_snapshots[:-max(1, int(self.cfg.height_reference_maps))]
-            return
-        h = self._map_height(res.T_world_cam, ts._P, ts._b, self._segment["normal"])
-        if h is None:
-            return
-        self._segment["h"].append(h)
-        hs = self._segment["h"][-n:]  # the newest n, until they agree
-        if len(hs) < n or spread(hs) > self.cfg.height_max_spread:
-            return
-        h = float(np.median(hs))
-        lam = self._segment["h_ref"] / h
-        C = self._segment["C"]
+    def _rescale_segment(self, res: FrameResult, c) -> None:
+        """Apply a :class:`vo.height_segment.Correction`: the held frames, this one (``res``), the loop's
+        motion state and the track map scaled by ``c.lam`` about ``c.C``; the held frames are released."""
+        lam, C = c.lam, c.C
         log.info("frame %d: scale of frames %d..%d corrected by %.4f (camera height above the ground plane)",
-                 res.index, self._segment["start"], res.index, lam)
+                 res.index, c.start, res.index, lam)
 
         def move(T):
             T = T.copy()
             T[:3, 3] = C + lam * (T[:3, 3] - C)
             return T
 
-        for r, *_ in self._pending:
+        for r in self.held.results():
             r.T_world_cam = move(r.T_world_cam)
             if r.points_world is not None:
                 r.points_world = C + lam * (r.points_world - C)
@@ -683,47 +554,27 @@ class VisualOdometry:
         res.T_world_cam = move(res.T_world_cam)
         if res.points_world is not None:
             res.points_world = C + lam * (res.points_world - C)
-        res.message = (f"scale of frames {self._segment['start']}..{res.index} corrected x{lam:.4f} "
-                       "(ground-plane height)")
+        res.message = f"scale of frames {c.start}..{res.index} corrected x{lam:.4f} (ground-plane height)"
         if self._T_prev is not None:
             self._T_prev = move(self._T_prev)
         self._velocity = self._velocity.copy()
         self._velocity[:3, 3] *= lam
-        ts = self.tri_scale
-        ts._P = C + lam * (ts._P - C)
-        ts._c0 = C + lam * (ts._c0 - C)
-        ts.last_scale *= lam
-        if ts._depth_ref is not None:
-            ts._depth_ref *= lam
-        if ts.pairwise._pts is not None:
-            ts.pairwise._pts = ts.pairwise._pts * lam
-        ts.pairwise.last_scale *= lam
+        self.scale_mode.track_map.rescale_about(C, lam)
         self.last_scale *= lam
         res.scale *= lam
-        self._segment = None
-        self._height_snapshots = []
-        self._release_pending(revise=False)
+        self.held.release_all()
 
     def _hold(self, res: FrameResult, m: Matches | None, gt_pose=None) -> None:
         """Keep a frame whose pose may still change: before the first pair it is re-estimated then (with its
         matches ``m``), in a height-correction segment it is rescaled, else it only keeps its place in the
         order (``m`` None). At most ``max_pending_frames`` are held."""
-        cap = int(self.cfg.max_pending_frames)
-        if cap <= 0:
+        if self.held.cap <= 0:
             return
-        if len(self._pending) >= cap and self._segment is not None:  # no correction in time: keep the prior
-            self._segment = None
-            self._release_pending(revise=False)
+        if self.held.full() and self.height.active:  # no correction in time: keep the prior
+            self.height.cancel()
+            self.held.release_all()
             return  # this frame goes out right after them
-        if len(self._pending) >= cap:  # waited too long: the oldest keeps its pose
-            old, *_ = self._pending.pop(0)
-            old.provisional = False
-            self._released.append(old)
-        res.provisional = True
-        self._pending.append((res, None if m is None else Matches(m.ref.copy(), m.cur.copy(), m.scores.copy(),
-                                                                  m.ref_ids.copy(), m.cur_ids.copy(),
-                                                                  m.num_features), self._kf_index,
-                               gt_pose))
+        self.held.hold(res, m, self.kf.index, gt_pose)
 
     # -- the step ----------------------------------------------------------------------------------------
     def process(self, index: int, timestamp: float, image: np.ndarray | None, *, gt_pose=None, depth=None,
@@ -733,67 +584,43 @@ class VisualOdometry:
         if gt_pose is not None and not np.all(np.isfinite(gt_pose)):
             gt_pose = None
         res = FrameResult(index=index, timestamp=float(timestamp), T_world_cam=np.eye(4), status="ok")
+        return self._finish(self._step(res, image, gt_pose, depth, error), t0)
+
+    def _step(self, res: FrameResult, image, gt_pose, depth, error) -> FrameResult:
+        """Track, then dispatch: first frame, low parallax, pure rotation, keyframe pair, or degraded."""
         if image is None:
             if not self._started:
                 # nothing to continue from yet: the first readable frame will start the map here
                 res.status, res.message = "failed", error or "unreadable image"
                 res.T_world_cam = self.T_first.copy()
-                return self._finish(res, t0)
-            return self._finish(self._degrade(res, error or "unreadable image", gt_pose, depth,
-                                              restart_keyframe=False), t0)
+                return res
+            return self._degrade(res, error or "unreadable image", gt_pose, depth, restart_keyframe=False)
         try:
             m = self.frontend.track(image)
         except Exception as exc:
             if not self._started:
                 res.status, res.message, res.T_world_cam = "failed", f"front end failed: {exc}", self.T_first.copy()
-                return self._finish(res, t0)
-            return self._finish(self._degrade(res, f"front end failed: {exc}", gt_pose, depth), t0)
+                return res
+            return self._degrade(res, f"front end failed: {exc}", gt_pose, depth)
         self._cur_matches = m
         self._cur_gt = gt_pose
         res.num_matches = len(m)
         res.num_features = m.num_features
         res.keypoints = m.cur
         if not self._started:
-            self._started = True
-            res.status, res.keyframe, res.message = "first", True, "first frame"
-            res.T_world_cam = self.T_first.copy()
-            self.frontend.accept(None)
-            self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-            res.num_features = len(self.frontend.current_keypoints())
-            res.keypoints = self.frontend.current_keypoints()
-            return self._finish(res, t0)
+            return self._first(res, gt_pose, depth)
         if len(m) < self.cfg.min_matches:
-            return self._finish(self._degrade(res, f"too few matches ({len(m)} < {self.cfg.min_matches})",
-                                              gt_pose, depth), t0)
+            return self._degrade(res, f"too few matches ({len(m)} < {self.cfg.min_matches})", gt_pose, depth)
         res.median_flow = m.median_flow()
         # only the triangulation scale depends on the first pair (it fixes the unit and the first points)
-        waiting = not self._initialised and self.cfg.scale == "triangulation"
+        waiting = not self._initialised and self.scale_mode.first_pair_fixes_unit
         need_flow = self.cfg.init_parallax_px if waiting else self.cfg.min_parallax_px
         if res.median_flow < need_flow:
-            res.status = "low_parallax"
-            res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need_flow} px" + \
-                (", waiting for the first pair" if waiting else "") + ")"
-            res.T_world_cam = self._kf_T.copy()
-            res.scale = self.last_scale
-            mf = self.cfg.skip_pose_min_flow_px
-            T = None
-            if not waiting and mf is not None and res.median_flow >= mf:
-                T = self._skipped_pose(m, gt_pose, depth, res)
-                if T is not None:
-                    res.message += "; pose estimated against the keyframe, keyframe kept"
-            if T is None and not waiting and self.cfg.skip_motion_prior:
-                T = self._motion_prior_pose(m, gt_pose, res)
-                if T is not None:
-                    res.message += "; moved along the last direction of motion, keyframe kept"
-            if T is not None:
-                res.T_world_cam = T
-            self.frontend.skip()
-            return self._finish(res, t0)
+            return self._low_parallax(res, m, gt_pose, need_flow, waiting)
         try:
             est = self._estimate(m)
         except Exception as exc:  # never let one bad frame stop the run
-            return self._finish(self._degrade(res, f"estimation failed: {type(exc).__name__}: {exc}", gt_pose,
-                                              depth), t0)
+            return self._degrade(res, f"estimation failed: {type(exc).__name__}: {exc}", gt_pose, depth)
         res.iterations = est.num_iterations
         res.num_inliers = est.num_inliers
         res.inlier_ratio = est.num_inliers / max(len(m), 1)
@@ -801,63 +628,102 @@ class VisualOdometry:
         if est.degenerate == "no_motion":
             res.status = "low_parallax"
             res.message = "low parallax (estimator: no motion)"
-            res.T_world_cam = self._kf_T.copy()
+            res.T_world_cam = self.kf.T.copy()
             res.scale = self.last_scale
             self.frontend.skip()
-            return self._finish(res, t0)
+            return res
         if not est.success:
-            return self._finish(self._degrade(res, f"no pose: {est.message or 'estimator failed'}", gt_pose,
-                                              depth), t0)
+            return self._degrade(res, f"no pose: {est.message or 'estimator failed'}", gt_pose, depth)
         need = max(self.cfg.min_inliers, int(np.ceil(self.cfg.min_inlier_ratio * len(m))))
         if est.num_inliers < need:
-            return self._finish(self._degrade(res, f"too few inliers ({est.num_inliers} < {need} of {len(m)})",
-                                              gt_pose, depth), t0)
+            return self._degrade(res, f"too few inliers ({est.num_inliers} < {need} of {len(m)})", gt_pose, depth)
         if est.degenerate == "pure_rotation":
-            res.status = "pure_rotation"
-            res.T_world_cam = self._kf_T @ _inv(_pose(est.R, np.zeros(3)))
-            res.scale = self.last_scale
-            angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
-            # keep the keyframe while the rotation is moderate and its tracks survive, so a slow translation
-            # hidden under the rotation builds up a measurable baseline; else start a new keyframe here
-            if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features:
-                res.keyframe = True
-                res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
-                if self.cfg.rotation_keyframe_translation:
-                    res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
-                self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
-                self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-                # the tracks' world points stay valid (the camera centre did not move); pair points do not
-                self.tri_scale.pairwise.break_chain()
-            else:
-                res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
-                res.T_world_cam = self._rotation_pose(est, m, gt_pose, depth, res)
-                self.frontend.skip()
-            return self._finish(res, t0)
+            return self._pure_rotation(res, est, m, gt_pose, depth)
         if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
-            return self._finish(self._degrade(
+            return self._degrade(
                 res, f"no cheirality majority ({est.cheirality_count} of {est.num_inliers} inliers in front)",
-                gt_pose, depth), t0)
+                gt_pose, depth)
+        return self._keyframe_pair(res, est, m, gt_pose, depth)
+
+    def _first(self, res: FrameResult, gt_pose, depth) -> FrameResult:
+        """The first readable frame: the first keyframe, at ``T_world_first``."""
+        self._started = True
+        res.status, res.keyframe, res.message = "first", True, "first frame"
+        res.T_world_cam = self.T_first.copy()
+        self.frontend.accept(None)
+        self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+        res.num_features = len(self.frontend.current_keypoints())
+        res.keypoints = self.frontend.current_keypoints()
+        return res
+
+    def _low_parallax(self, res: FrameResult, m: Matches, gt_pose, need_flow: float, waiting: bool) -> FrameResult:
+        """A frame with median flow below ``need_flow`` keeps the keyframe; its own pose is estimated against
+        it, or moved along the last direction of motion, or (``waiting`` for the first pair) the keyframe's."""
+        res.status = "low_parallax"
+        res.message = f"low parallax (median flow {res.median_flow:.2f} px < {need_flow} px" + \
+            (", waiting for the first pair" if waiting else "") + ")"
+        res.T_world_cam = self.kf.T.copy()
+        res.scale = self.last_scale
+        T = None
+        if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
+            T = self._skipped_pose(m, gt_pose, res)
+            if T is not None:
+                res.message += "; pose estimated against the keyframe, keyframe kept"
+        if T is None and not waiting:
+            T = self._motion_prior_pose(m, gt_pose, res)
+            if T is not None:
+                res.message += "; moved along the last direction of motion, keyframe kept"
+        if T is not None:
+            res.T_world_cam = T
+        self.frontend.skip()
+        return res
+
+    def _pure_rotation(self, res: FrameResult, est: PoseEstimate, m: Matches, gt_pose, depth) -> FrameResult:
+        """A rotation explains the matches: the rotation (and E's scaled translation); the keyframe is kept
+        while the rotation is moderate and its tracks survive, so a slow translation hidden under it builds
+        up a measurable baseline; else the frame starts a new keyframe."""
+        res.status = "pure_rotation"
+        res.T_world_cam = self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
+        res.scale = self.last_scale
+        angle = float(np.degrees(np.arccos(np.clip((np.trace(est.R) - 1.0) / 2.0, -1.0, 1.0))))
+        if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self.kf.features:
+            res.keyframe = True
+            res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
+            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
+            self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+            # the tracks' world points stay valid (the camera centre did not move); pair points do not
+            self.scale_mode.rotation_keyframe()
+        else:
+            res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
+            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            self.frontend.skip()
+        return res
+
+    def _keyframe_pair(self, res: FrameResult, est: PoseEstimate, m: Matches, gt_pose, depth) -> FrameResult:
+        """A keyframe pair: scaled by the scale mode, its points handed out, the held frames posed on its map
+        (or rescaled by a height correction); the frame becomes the keyframe."""
         X, idx = self._points(est, m)
-        s, measured = self._scale(est, m, X, idx, gt_pose)
+        s, measured = self.scale_mode.pair(self.kf, est, m, X, idx, gt_pose, self.last_scale)
         self.last_scale = s
         res.scale, res.scale_measured = s, measured
         t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        T_cur_kf = _pose(est.R, s * t)
-        res.T_world_cam = self._kf_T @ _inv(T_cur_kf)
+        res.T_world_cam = self.kf.T @ _inv(_pose(est.R, s * t))
         self._motion_dir = -(est.R.T @ t)  # direction of motion in the keyframe's camera frame
         if X.shape[0]:
             step = max(1, X.shape[0] // self.cfg.max_points_world)
             Xs = X[::step] * s
-            res.points_world = Xs @ self._kf_T[:3, :3].T + self._kf_T[:3, 3]
-        if self.cfg.scale == "triangulation" and self.cfg.height_correction and self._initialised:
-            self._height_segment(res)
+            res.points_world = Xs @ self.kf.T[:3, :3].T + self.kf.T[:3, 3]
+        if self.scale_mode.track_map is not None and self.cfg.height_correction and self._initialised:
+            c = self.height.observe(self.scale_mode.track_map, self.kf.T, res.T_world_cam, res.index)
+            if c is not None:
+                self._rescale_segment(res, c)
         res.status, res.keyframe = "ok", True
-        if self._pending:  # the map exists now: pose the frames that waited for it
-            if self._segment is None:
-                self._release_pending(revise=True)
-            else:  # a height-correction segment keeps holding them (the correction rescales them)
-                self._revise_pending()
+        if len(self.held):  # the map exists now: pose the frames that waited for it
+            self._revise_pending()
+            if not self.height.active:  # (a height-correction segment keeps holding them: it rescales them)
+                self.held.release_all()
         self._initialised = True
         self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
-        self._set_keyframe(index, res.T_world_cam, gt_pose, depth)
-        return self._finish(res, t0)
+        self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
+        return res
