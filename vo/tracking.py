@@ -29,6 +29,7 @@ from vo.frontend import Frontend, Matches, make_frontend
 from vo.fixed_lag import FixedLag
 from vo.height import HeightOptions, HeightPrior
 from vo.map import Map
+from vo.map_pose import MapPose
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
     estimator_for
 from vo.scale import depth_scale, parallax_deg
@@ -87,28 +88,11 @@ class WindowOptions:
         return o
 
 
-def _resect_scale(X_kf, R, t, xn) -> float | None:
-    """Median over points of the s with X_cur = R X_kf + s t on the normalised rays ``xn`` (1-D resection)."""
-    a = X_kf @ R.T
-    u, v = xn[:, 0], xn[:, 1]
-    c = np.stack([a[:, 0] - u * a[:, 2], a[:, 1] - v * a[:, 2]], 1)
-    e = np.stack([t[0] - u * t[2], t[1] - v * t[2]], 1)
-    ee = np.einsum("ij,ij->i", e, e)
-    ok = (ee > 1e-10) & (a[:, 2] > 0)
-    if ok.sum() < 5:
-        return None
-    s = -np.einsum("ij,ij->i", c[ok], e[ok]) / ee[ok]
-    s = float(np.median(s))
-    return s if np.isfinite(s) and s > 0 else None
-
-
 class WindowedVO:
     """Keyframe-map VO with sliding-window BA; same interface as :class:`vo.pipeline.VisualOdometry`."""
 
     def __init__(self, K, image_size, dist=None, config: VOConfig | None = None, *, T_world_first=None,
                  frontend: Frontend | None = None, options: WindowOptions | None = None, estimator=None):
-        import pycolmap
-
         self.cfg = config or VOConfig()
         self.cfg.validate()
         if self.cfg.scale not in ("triangulation", "depth"):
@@ -125,11 +109,8 @@ class WindowedVO:
         self.map = Map()
         self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
         self.height = HeightPrior(self.opt.height)
-        self._camera = pycolmap.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
-                                       params=[self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
-        self._pose_opts = pycolmap.AbsolutePoseRefinementOptions()
-        self._pose_opts.loss_function_scale = 1.0
-        self._pose_opts.max_num_iterations = 20
+        self.map_pose = MapPose(self.K, self.image_size, min_points=self.opt.min_map_points,
+                                outlier_px=self.opt.pose_outlier_px)
         self._started = False
         self._initialised = False  # the newest segment has its first pair (a map)
         self._T_prev = None
@@ -440,44 +421,8 @@ class WindowedVO:
         return angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self._kf_features
 
     def _map_pose(self, m: Matches, est: PoseEstimate | None, T_guess: np.ndarray, kf=None):
-        """(T_world_cur, map points used, bool over matches: map inliers) from the map points the matches see,
-        or None when fewer than ``min_map_points``. Starts from E's rotation with the resected length (or
-        ``T_guess``) and refines the pose on the points (Cauchy loss)."""
-        import pycolmap
-
-        kf = kf or self.map.last
-        use = est.inliers.copy() if est is not None and est.inliers.shape[0] == len(m) else np.ones(len(m), bool)
-        j = kf.index_of(m.ref_ids)
-        pid = np.where(j >= 0, kf.pid[np.maximum(j, 0)], -1)
-        pid[~use] = -1
-        X, ok = self.map.point_positions(pid)
-        if ok.sum() < self.opt.min_map_points:
-            return None
-        uv = m.cur[ok]
-        T_kf_world = _inv(kf.T_world_cam)
-        T_cw = _inv(T_guess)
-        if est is not None and est.degenerate != "no_motion":
-            t = est.t / max(np.linalg.norm(est.t), 1e-300)
-            X_kf = X @ T_kf_world[:3, :3].T + T_kf_world[:3, 3]
-            s = _resect_scale(X_kf, est.R, t, _normalise(uv, self.K)) if est.degenerate is None else 0.0
-            if s is not None:
-                T_cw = _pose(est.R, s * t) @ T_kf_world
-        r = pycolmap.refine_absolute_pose(pycolmap.Rigid3d(pycolmap.Rotation3d(T_cw[:3, :3]), T_cw[:3, 3]),
-                                          uv, X, np.ones((len(uv), 1), dtype=bool), self._camera, self._pose_opts)
-        if r is None:
-            return None
-        M = r["cam_from_world"].matrix()
-        T_cw = np.eye(4)
-        T_cw[:3, :4] = M
-        Xc = X @ T_cw[:3, :3].T + T_cw[:3, 3]
-        px = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-9) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
-        err = np.where(Xc[:, 2] > 0, np.linalg.norm(px - uv, axis=1), np.inf)
-        inl = err < self.opt.pose_outlier_px
-        if inl.sum() < self.opt.min_map_points:
-            return None
-        mask = np.zeros(len(m), dtype=bool)
-        mask[np.flatnonzero(ok)[inl]] = True
-        return _inv(T_cw), int(inl.sum()), mask
+        """:meth:`vo.map_pose.MapPose.pose` of this frame against keyframe ``kf`` (default: the newest)."""
+        return self.map_pose.pose(self.map, kf or self.map.last, m, est, T_guess)
 
     def _restart_from_pair(self, res: FrameResult, m: Matches, est: PoseEstimate) -> FrameResult:
         """No map points left, but a good pair: the keyframe starts a new segment whose first pair is
