@@ -166,6 +166,11 @@ class RelativePoseResult:
     degenerate: None | "too_few_points" | "not_significant" | "no_motion" | "pure_rotation" | "planar";
     homography_ratio:
     homography inliers / E inliers (near 1 for planar scenes and pure rotation).
+    For "pure_rotation" also what E itself says, for a caller that wants the slow translation a rotation
+    can hide: essential_inliers (N,) bool (Sampson distance <= threshold), essential_R (3, 3) and
+    essential_t (3,) unit norm (the decomposition most of them see in front of both cameras, None when
+    none could be chosen) and essential_front: how many of the voting inliers (at most
+    ``RelativePoseOptions.cheirality_rows``, evenly spaced) are in front with it.
     """
     R: np.ndarray
     t: np.ndarray
@@ -185,6 +190,10 @@ class RelativePoseResult:
     homography_ratio: float = 0.0
     num_models: int = 0
     info: dict = field(default_factory=dict)
+    essential_inliers: np.ndarray | None = None
+    essential_R: np.ndarray | None = None
+    essential_t: np.ndarray | None = None
+    essential_front: int = 0
 
     def __repr__(self) -> str:
         return _result_repr(self, ["R", "t"])
@@ -497,6 +506,25 @@ def _vote_rows(inl, rng, rows=DEFAULT_RELATIVE_POSE_OPTIONS.cheirality_rows):
     return idx if len(idx) <= rows else np.sort(rng.choice(idx, rows, replace=False))
 
 
+def _essential_pose(E, inl, x1n, x2n, rows) -> dict:
+    """E's own pose beside a pure-rotation verdict (see :class:`RelativePoseResult`): the cheirality vote of
+    at most ``rows`` evenly spaced inliers (no random draw, so the caller's generator is not advanced)."""
+    from ransac.geometry import choose_pose
+
+    idx = np.flatnonzero(inl)
+    out = {"essential_inliers": np.asarray(inl, dtype=bool).copy()}
+    if idx.size == 0 or not np.all(np.isfinite(E)):
+        return out
+    if idx.size > rows:
+        idx = idx[np.linspace(0, idx.size - 1, rows).astype(np.int64)]
+    try:
+        R, t, front = choose_pose(E, x1n[idx], x2n[idx])
+    except Exception:
+        return out
+    out.update(essential_R=R, essential_t=t / max(np.linalg.norm(t), 1e-300), essential_front=int(np.sum(front)))
+    return out
+
+
 def _failure(n, t0, message, degenerate=None, stop_reason="no_valid_model", **kw):
     return RelativePoseResult(R=np.eye(3), t=np.zeros(3), E=np.zeros((3, 3)),
                               inliers=np.zeros(n, dtype=bool), num_inliers=0, inlier_ratio=0.0,
@@ -778,6 +806,7 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
                             stop_reason="degenerate", **{k: v for k, v in common.items()
                                                         if k != "stop_reason"})
         return RelativePoseResult(R=R_rot, t=np.zeros(3), E=E, inliers=full, num_inliers=int(full.sum()),
+                                  **_essential_pose(E, inl, x1n, x2n, o.cheirality_rows),
                                   inlier_ratio=float(full.mean()), success=True,
                                   message=f"pure rotation: a rotation explains {rot_ratio:.0%} of the "
                                           f"{n_inl} essential-matrix inliers (no parallax; t is undetermined; "

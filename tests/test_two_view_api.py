@@ -198,6 +198,26 @@ def test_pure_rotation_is_reported_with_the_rotation_and_zero_translation():
     assert r.homography_ratio > 0.85 and r.inliers[60:].mean() > 0.9 and r.inliers[:60].mean() < 0.1
 
 
+def test_pure_rotation_also_gives_the_pose_its_essential_matrix_decomposes_into():
+    rng = np.random.default_rng(10)
+    R = rotation(np.radians([2.0, -6.0, 1.0]))
+    n = 300
+    p1 = np.column_stack([rng.uniform(60, W - 60, n), rng.uniform(60, H - 60, n)])
+    b = np.column_stack([p1, np.ones(n)]) @ np.linalg.inv(K).T
+    q = (b @ R.T) @ K.T
+    p2 = q[:, :2] / q[:, 2:3] + rng.normal(0, 0.5, (n, 2))
+    r = estimate_relative_pose(p1 + rng.normal(0, 0.5, (n, 2)), p2, K, seed=0)
+    assert r.degenerate == "pure_rotation"
+    assert r.essential_inliers.dtype == bool and r.essential_inliers.shape == (n,) and r.essential_inliers.sum() > 0.8 * n
+    Ri, ti = r.essential_R, r.essential_t
+    assert np.allclose(Ri @ Ri.T, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(Ri), 1.0)
+    tx = np.array([[0, -ti[2], ti[1]], [ti[2], 0, -ti[0]], [-ti[1], ti[0], 0]])
+    E = tx @ Ri
+    E /= np.linalg.norm(E)
+    assert min(np.abs(E - r.E).max(), np.abs(E + r.E).max()) < 1e-6  # [t]x R is the reported E
+    assert 0 < r.essential_front <= min(r.essential_inliers.sum(), 256)
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_pure_rotation_is_detected_for_any_size_angle_and_outlier_share(seed):
     rng = np.random.default_rng(100 + seed)

@@ -131,6 +131,11 @@ class PoseEstimate:
     E: np.ndarray | None = None  # the essential matrix (also when ``degenerate`` is "pure_rotation")
     points3d: np.ndarray | None = None  # (M, 3) keyframe frame, |t| = 1
     points3d_index: np.ndarray | None = None  # (M,) indices into the matches
+    # "pure_rotation": E's own decomposition (R, unit t), its inlier count, and how many of its voting
+    # inliers (at most 256) are in front with it (ransac.RelativePoseResult.essential_*)
+    essential_pose: tuple | None = None
+    essential_inliers: int = 0
+    essential_front: int = 0
 
 
 @dataclass
@@ -240,6 +245,9 @@ def estimate_ours(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, scores: np.nd
         E=None if getattr(r, "E", None) is None else np.asarray(r.E, dtype=np.float64),
         points3d=None if getattr(r, "points3d", None) is None else np.asarray(r.points3d, dtype=np.float64),
         points3d_index=None if getattr(r, "points3d_index", None) is None else np.asarray(r.points3d_index),
+        essential_pose=None if getattr(r, "essential_R", None) is None else (r.essential_R, r.essential_t),
+        essential_inliers=0 if getattr(r, "essential_inliers", None) is None else int(np.sum(r.essential_inliers)),
+        essential_front=int(getattr(r, "essential_front", 0)),
     )
 
 
@@ -424,33 +432,13 @@ class VisualOdometry:
         """(R, unit t) of a "pure rotation" estimate from its essential matrix, or None. The rotation-only
         model explains such matches within the threshold, but a slow translation still shows in E (mostly
         through the few near points, which the rotation's inlier set leaves out: so E's own Sampson inliers
-        vote the cheirality, <= 256 of them); its length comes from the scale mode (~0 for a static camera)."""
-        E = est.E
-        if E is None or not np.all(np.isfinite(E)):
+        vote the cheirality, <= 256 of them, in the library); its length comes from the scale mode (~0 for
+        a static camera)."""
+        if est.essential_pose is None or est.essential_inliers < self.cfg.min_inliers:
             return None
-        from ransac.geometry import choose_pose
-
-        x1 = _normalise(m.ref, self.K)
-        x2 = _normalise(m.cur, self.K)
-        h1 = np.c_[x1, np.ones(len(x1))]
-        h2 = np.c_[x2, np.ones(len(x2))]
-        Ex1 = h1 @ E.T
-        Etx2 = h2 @ E
-        num = np.einsum("ij,ij->i", h2, Ex1) ** 2
-        den = Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2
-        thr = self.cfg.threshold / (0.5 * (self.K[0, 0] + self.K[1, 1]))
-        idx = np.flatnonzero(num < thr * thr * np.maximum(den, 1e-300))
-        if idx.size < self.cfg.min_inliers:
+        if est.essential_front < self.cfg.min_cheirality_ratio * min(est.essential_inliers, 256):
             return None
-        if idx.size > 256:
-            idx = idx[np.linspace(0, idx.size - 1, 256).astype(np.int64)]
-        try:
-            R, t, front = choose_pose(E, x1[idx], x2[idx])
-        except Exception:
-            return None
-        if front.sum() < self.cfg.min_cheirality_ratio * idx.size:
-            return None
-        return R, t / max(np.linalg.norm(t), 1e-300)
+        return est.essential_pose
 
     def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, res: FrameResult) -> np.ndarray:
         """Pose of a "pure rotation" frame (a rotation explains the matches as well as E: little parallax,
