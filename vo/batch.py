@@ -34,6 +34,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vo.console import is_terminal
 from vo.errors import VOError
 
 RECORD = "batch_run.json"
@@ -643,10 +644,7 @@ class Progress:
     def __init__(self, total: int, enabled: bool = True, stream=None):
         self.stream = stream or sys.stderr
         self.total, self.enabled = total, enabled and total > 0
-        try:
-            self.tty = bool(self.stream.isatty())
-        except (AttributeError, ValueError):
-            self.tty = False
+        self.tty = is_terminal(self.stream)
         self.t0 = time.perf_counter()
         self.done = self.failed = self.running = 0
         self._drawn = False

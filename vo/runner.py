@@ -95,12 +95,11 @@ class _Progress:
     stderr is not a TTY (logs, CI), a plain line at every ~10% instead of carriage returns."""
 
     def __init__(self, total: int, enabled: bool, stream=None):
+        from vo.console import is_terminal
+
         self.stream = stream if stream is not None else sys.stderr
         self.total, self.enabled = total, enabled and total > 0
-        try:
-            self.tty = bool(self.stream.isatty())
-        except (AttributeError, ValueError):
-            self.tty = False
+        self.tty = is_terminal(self.stream)
         self.t0 = time.perf_counter()
         self._last = 0.0
         self._next_decile = 1  # non-TTY: next 10% step to report
