@@ -182,15 +182,19 @@ def test_different_intrinsics_per_view():
 
 
 # -------------------------------------------------------------------------------------------- degeneracy
-def test_pure_rotation_is_reported_with_the_rotation_and_zero_translation():
-    rng = np.random.default_rng(10)
+def _rotation_only_views(rng, n=300):
+    """(p1, p2, R): n pixels seen again after a rotation only, 0.5 px noise on both."""
     R = rotation(np.radians([2.0, -6.0, 1.0]))
-    n = 300
     p1 = np.column_stack([rng.uniform(60, W - 60, n), rng.uniform(60, H - 60, n)])
     b = np.column_stack([p1, np.ones(n)]) @ np.linalg.inv(K).T
     q = (b @ R.T) @ K.T
     p2 = q[:, :2] / q[:, 2:3] + rng.normal(0, 0.5, (n, 2))
-    p1 = p1 + rng.normal(0, 0.5, (n, 2))
+    return p1 + rng.normal(0, 0.5, (n, 2)), p2, R
+
+
+def test_pure_rotation_is_reported_with_the_rotation_and_zero_translation():
+    rng = np.random.default_rng(10)
+    p1, p2, R = _rotation_only_views(rng)
     p2[:60] = np.column_stack([rng.uniform(0, W, 60), rng.uniform(0, H, 60)])  # 20% outliers
     r = estimate_relative_pose(p1, p2, K, seed=0)
     assert r.success and r.degenerate == "pure_rotation"
@@ -199,14 +203,9 @@ def test_pure_rotation_is_reported_with_the_rotation_and_zero_translation():
 
 
 def test_pure_rotation_also_gives_the_pose_its_essential_matrix_decomposes_into():
-    rng = np.random.default_rng(10)
-    R = rotation(np.radians([2.0, -6.0, 1.0]))
     n = 300
-    p1 = np.column_stack([rng.uniform(60, W - 60, n), rng.uniform(60, H - 60, n)])
-    b = np.column_stack([p1, np.ones(n)]) @ np.linalg.inv(K).T
-    q = (b @ R.T) @ K.T
-    p2 = q[:, :2] / q[:, 2:3] + rng.normal(0, 0.5, (n, 2))
-    r = estimate_relative_pose(p1 + rng.normal(0, 0.5, (n, 2)), p2, K, seed=0)
+    p1, p2, _ = _rotation_only_views(np.random.default_rng(10), n)
+    r = estimate_relative_pose(p1, p2, K, seed=0)
     assert r.degenerate == "pure_rotation"
     assert r.essential_inliers.dtype == bool and r.essential_inliers.shape == (n,) and r.essential_inliers.sum() > 0.8 * n
     Ri, ti = r.essential_R, r.essential_t
