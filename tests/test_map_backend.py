@@ -117,13 +117,17 @@ def _errors(mp, poses):
     return pos, abs(last - 1.0)
 
 
-def test_bundle_adjustment_recovers_a_perturbed_window_and_keeps_the_gauge():
+SOLVERS = pytest.mark.parametrize("solver", ["numba", "ceres"])
+
+
+@SOLVERS
+def test_bundle_adjustment_recovers_a_perturbed_window_and_keeps_the_gauge(solver):
     mp, poses, _ = synthetic_map(n_kf=8)
     rng = np.random.default_rng(1)
     _perturb(mp, rng, scale=1.05)  # 5 % scale error and pose noise on all but the two gauge keyframes
     gauge = [kf.T_world_cam.copy() for kf in mp.keyframes[:2]]
     pos0, s0 = _errors(mp, poses)
-    rep = LocalBundleAdjuster(K, SIZE, BundleOptions(window=8, fixed=2, max_iterations=30)).run(mp)
+    rep = LocalBundleAdjuster(K, SIZE, BundleOptions(window=8, fixed=2, max_iterations=30, solver=solver)).run(mp)
     pos1, s1 = _errors(mp, poses)
     assert rep.solved and rep.final_rms_px < 0.6 < rep.initial_rms_px
     assert pos1[2:].max() < 0.1 * pos0[2:].max()
@@ -132,18 +136,39 @@ def test_bundle_adjustment_recovers_a_perturbed_window_and_keeps_the_gauge():
         assert np.array_equal(kf.T_world_cam, T)
 
 
-def test_bundle_adjustment_removes_outlier_observations():
+@SOLVERS
+def test_bundle_adjustment_removes_outlier_observations(solver):
     mp, poses, _ = synthetic_map(n_kf=6)
     rng = np.random.default_rng(2)
     kf = mp.keyframes[4]
     j = rng.choice(np.flatnonzero(kf.pid >= 0), 25, replace=False)
     kf.uv[j] += rng.choice([-1, 1], (25, 2)) * rng.uniform(8, 30, (25, 2))  # 25 gross mismatches
     bad = set(zip([kf.id] * 25, j))
-    rep = LocalBundleAdjuster(K, SIZE, BundleOptions(window=6, max_iterations=20)).run(mp)
+    rep = LocalBundleAdjuster(K, SIZE, BundleOptions(window=6, max_iterations=20, solver=solver)).run(mp)
     assert rep.removed >= 25
     assert all(kf.pid[f] == -1 for _, f in bad)
     pos, _ = _errors(mp, poses)
     assert pos.max() < 0.05
+
+
+def test_numba_and_ceres_solvers_reach_the_same_window():
+    """Same cost, same gauge, converged: the two solvers agree to well below the noise."""
+    out = {}
+    for solver in ("numba", "ceres"):
+        mp, _, _ = synthetic_map(n_kf=8)
+        _perturb(mp, np.random.default_rng(1), scale=1.05)
+        opt = BundleOptions(window=8, fixed=2, max_iterations=100, function_tolerance=1e-12, solver=solver)
+        LocalBundleAdjuster(K, SIZE, opt).run(mp)
+        out[solver] = (np.array([kf.T_world_cam for kf in mp.keyframes]), mp.points.copy())
+    (Ta, Xa), (Tb, Xb) = out["numba"], out["ceres"]
+    assert np.abs(Ta[:, :3, 3] - Tb[:, :3, 3]).max() < 1e-4  # metres, on a 7 m path
+    assert np.abs(Ta[:, :3, :3] - Tb[:, :3, :3]).max() < 1e-6
+    assert np.median(np.linalg.norm(Xa - Xb, axis=1)) < 1e-4
+
+
+def test_an_unknown_solver_is_named():
+    with pytest.raises(ValueError, match="bundle.solver"):
+        LocalBundleAdjuster(K, SIZE, BundleOptions(solver="gtsam"))
 
 
 def test_window_of_only_gauge_keyframes_is_left_alone():

@@ -1,4 +1,4 @@
-"""Sliding-window bundle adjustment of the keyframe map (pycolmap's Ceres bundle adjuster).
+"""Sliding-window bundle adjustment of the keyframe map.
 
 The window is the newest ``BundleOptions.window`` keyframes of the newest segment (:meth:`vo.map.Map.window`).
 Poses and points are free except the oldest ``fixed`` keyframes of the window, whose poses are held
@@ -7,8 +7,10 @@ pinhole ``K``). The loss is Cauchy with scale ``loss_px``; after the solve, obse
 reprojection error exceeds ``outlier_px`` (or that land behind their camera) are removed from the map and
 the problem is solved once more. Points seen by fewer than two window keyframes stay as they are.
 
-A solve works on a :class:`BundleJob`, a snapshot of the window as arrays, so it can run on another thread
-while the loop goes on (``pyceres.solve`` releases the GIL); :meth:`LocalBundleAdjuster.apply` writes its
+The solve is :mod:`vo.bundle_lm` (our Schur-complement LM in numba; ``BundleOptions.solver = "numba"``)
+or pycolmap's Ceres bundle adjuster (:mod:`vo.bundle_ceres`, ``"ceres"``), both without the GIL. It works
+on a :class:`BundleJob`, a snapshot of the window as arrays, so it can run on another thread while the
+loop goes on; :meth:`LocalBundleAdjuster.apply` writes its
 :class:`BundleResult` back, and moves the keyframes and points made since the snapshot by the change of the
 window's newest keyframe. :meth:`LocalBundleAdjuster.run` does all three at once.
 """
@@ -52,6 +54,7 @@ class BundleOptions:
     asynchronous: bool = False  # solve on a worker thread, merged before the next keyframe (vo.tracking)
     min_track: int = 2  # window observations a point needs to take part
     resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
+    solver: str = "numba"  # "numba": vo.bundle_lm (no Python per point, GIL released); "ceres": pycolmap
 
 
 @dataclass
@@ -144,23 +147,30 @@ class BundleResult:
     report: BundleReport
 
 
+def _numba_solve():
+    from vo.bundle_lm import NumbaWindowSolve
+
+    return NumbaWindowSolve
+
+
+def _ceres_solve():
+    from vo.bundle_ceres import CeresWindowSolve
+
+    return CeresWindowSolve
+
+
+_SOLVERS = {"numba": _numba_solve, "ceres": _ceres_solve}  # name -> the solve class, imported when used
+
+
 class LocalBundleAdjuster:
     """Runs :class:`BundleOptions`-configured local BA on a :class:`vo.map.Map` (see module docstring)."""
 
     def __init__(self, K: np.ndarray, image_size: tuple[int, int], options: BundleOptions | None = None):
-        import pycolmap
-
         self.opt = options or BundleOptions()
+        if self.opt.solver not in _SOLVERS:
+            raise ValueError(f"bundle.solver must be one of {sorted(_SOLVERS)}, got {self.opt.solver!r}")
         self.K = np.asarray(K, dtype=np.float64)
         self.image_size = (int(image_size[0]), int(image_size[1]))
-        self._pc = pycolmap
-        try:  # releases the GIL while it solves (pycolmap's own solve does not)
-            import pyceres
-        except ImportError:
-            pyceres = None
-        if not hasattr(pycolmap, "create_default_ceres_bundle_adjuster"):
-            pyceres = None
-        self._ceres = pyceres
         self.reports: list[BundleReport] = []  # the last 1000 (memory stays flat)
         self.totals = {"calls": 0, "solved": 0, "time_s": 0.0, "removed": 0}  # over the whole run
 
@@ -195,9 +205,8 @@ class LocalBundleAdjuster:
         row = np.searchsorted(job.pids, job.pi)
         err, _ = _errors(self.K, job.T_world_cam, job.X[row], job.ki, job.uv)
         rep.initial_rms_px = _rms(err)
-        rec, cfg, slot, colmap_ids = self._build(job)
-        self._run(rec, cfg, self.opt.max_iterations)
-        T, X = self._read(rec, job, colmap_ids)
+        solver = _SOLVERS[self.opt.solver]()(self.K, self.image_size, self.opt, job, row)
+        T, X = solver.solve(None, self.opt.max_iterations)
         err, z = _errors(self.K, T, X[row], job.ki, job.uv)
         bad = (err > self.opt.outlier_px) | (z <= 0)
         use = ~bad
@@ -205,11 +214,8 @@ class LocalBundleAdjuster:
             u, c = np.unique(job.pi[use], return_counts=True)
             use &= np.isin(job.pi, u[c >= 2])
             if use.any() and bad.sum() > self.opt.resolve_share * bad.size:
-                for r in np.flatnonzero(bad):  # the same problem without them (a point left with one goes)
-                    if rec.exists_point3D(int(colmap_ids[row[r]])):
-                        rec.delete_observation(int(job.ki[r]) + 1, int(slot[r]))
-                self._run(rec, cfg, max(1, self.opt.max_iterations // 2))
-                T, X = self._read(rec, job, colmap_ids, X)
+                # the same problem without them (a point left with one observation keeps its position)
+                T, X = solver.solve(bad, max(1, self.opt.max_iterations // 2))
                 err, _ = _errors(self.K, T, X[row], job.ki, job.uv)
         rep.removed = int(bad.sum())
         rep.final_rms_px = _rms(err[use])
@@ -249,85 +255,6 @@ class LocalBundleAdjuster:
         res = self.solve_job(job)
         self.apply(mp, res)
         return res.report
-
-    # -- one Ceres solve -----------------------------------------------------------------------------
-    def _options(self, iterations: int):
-        pc = self._pc
-        o = pc.BundleAdjustmentOptions(refine_focal_length=False, refine_principal_point=False,
-                                       refine_extra_params=False, refine_sensor_from_rig=False,
-                                       print_summary=False)
-        o.ceres.loss_function_type = pc.LossFunctionType.CAUCHY
-        o.ceres.loss_function_scale = float(self.opt.loss_px)
-        so = o.ceres.solver_options
-        so.max_num_iterations = int(iterations)
-        so.function_tolerance = float(self.opt.function_tolerance)
-        so.num_threads = int(self.opt.num_threads)
-        return o
-
-    def _build(self, job: BundleJob):
-        """The job as a pycolmap Reconstruction (image k + 1 = window keyframe k, its observations in order)
-        and its BundleAdjustmentConfig (gauge poses and intrinsics constant); also each observation's slot
-        in its image and each point's id there."""
-        pc = self._pc
-        rec = pc.Reconstruction()
-        K = self.K
-        cam = pc.Camera(model="PINHOLE", width=self.image_size[0], height=self.image_size[1],
-                        params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]], camera_id=1)
-        rec.add_camera_with_trivial_rig(cam)
-        ki, pi, uv = job.ki, job.pi, job.uv
-        slot = np.empty(len(pi), dtype=np.int64)
-        for k in range(len(job.kf_ids)):
-            rows = np.flatnonzero(ki == k)
-            slot[rows] = np.arange(rows.size)
-            im = pc.Image(name=str(int(job.kf_ids[k])), keypoints=np.ascontiguousarray(uv[rows]),
-                          camera_id=1, image_id=k + 1)
-            T = _T_cam_world(job.T_world_cam[k])
-            rec.add_image_with_trivial_frame(im, pc.Rigid3d(pc.Rotation3d(T[:3, :3]), T[:3, 3]))
-        order = np.argsort(pi, kind="stable")
-        start = np.searchsorted(pi[order], job.pids)
-        ends = np.r_[start[1:], order.size]
-        colmap_ids = np.empty(job.pids.size, dtype=np.int64)
-        TE, Track, add = pc.TrackElement, pc.Track, rec.add_point3D
-        img, sl, st, en = (ki[order] + 1).tolist(), slot[order].tolist(), start.tolist(), ends.tolist()
-        for j in range(job.pids.size):  # Python lists: ~2x faster than numpy scalars here
-            colmap_ids[j] = add(job.X[j], Track([TE(img[r], sl[r]) for r in range(st[j], en[j])]))
-        cfg = pc.BundleAdjustmentConfig()
-        for k in range(len(job.kf_ids)):
-            cfg.add_image(k + 1)
-        for k in range(job.nfix):
-            cfg.set_constant_rig_from_world_pose(rec.image(k + 1).frame_id)
-        cfg.set_constant_cam_intrinsics(1)
-        return rec, cfg, slot, colmap_ids
-
-    def _run(self, rec, cfg, iterations: int) -> None:
-        """One Ceres solve of ``rec`` in place (pyceres.solve, without the GIL, when available)."""
-        pc = self._pc
-        opts = self._options(iterations)
-        if self._ceres is not None:
-            ba = pc.create_default_ceres_bundle_adjuster(opts, cfg, rec)
-            so = self._ceres.SolverOptions()
-            so.max_num_iterations = int(iterations)
-            so.function_tolerance = float(self.opt.function_tolerance)
-            so.num_threads = int(self.opt.num_threads)
-            so.linear_solver_type = self._ceres.LinearSolverType.DENSE_SCHUR
-            self._ceres.solve(so, ba.problem, self._ceres.SolverSummary())
-        else:
-            pc.create_default_bundle_adjuster(opts, cfg, rec).solve()
-
-    def _read(self, rec, job: BundleJob, colmap_ids, X_before=None):
-        """(poses, points) of the job after a solve (points deleted from ``rec`` keep ``X_before``)."""
-        T_new = np.array(job.T_world_cam, dtype=np.float64, copy=True)
-        for k in range(job.nfix, len(job.kf_ids)):
-            M = np.eye(4)
-            M[:3, :4] = rec.image(k + 1).cam_from_world().matrix()
-            T_new[k] = _T_cam_world(M)
-        X_new = np.array(job.X if X_before is None else X_before, dtype=np.float64, copy=True)
-        pts = rec.points3D
-        for j, c in enumerate(colmap_ids):
-            p = pts.get(int(c)) if hasattr(pts, "get") else (pts[int(c)] if int(c) in pts else None)
-            if p is not None:
-                X_new[j] = p.xyz
-        return T_new, X_new
 
     def _done(self, rep: BundleReport, t0: float) -> BundleReport:
         rep.time_s = time.perf_counter() - t0

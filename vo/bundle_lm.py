@@ -1,0 +1,302 @@
+"""Levenberg-Marquardt bundle adjustment of a pinhole window, Schur complement on the cameras (numba).
+
+Conventions: camera ``c`` maps world to camera as ``X_cam = R[c] @ X + t[c]`` (cam_from_world); pixels
+are undistorted, ``u = fx x/z + cx``, ``v = fy y/z + cy``. Cameras ``c < nfix`` are held constant (the
+gauge); all others and every point seen by at least two usable observations are free. A pose update is
+applied on the left in the camera frame: ``X_cam' = Exp(w) X_cam + dt``. The cost is
+``sum 0.5 * rho(|r|^2)`` with the Cauchy ``rho(s) = c^2 log(1 + s/c^2)``, minimised by iteratively
+reweighted Gauss-Newton with LM damping on the Hessian's diagonal (Ceres' trust-region rule). An
+observation in front of no camera (depth <= 1e-9) adds a constant cost and no gradient. One call releases
+the GIL for its whole solve, so it can run on a worker thread beside the front end.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_BEHIND_S = 1e8  # squared pixel error charged to an observation behind its camera
+
+
+@njit(cache=True, nogil=True)
+def _cost(R, t, X, cam, pt, uv, use, fx, fy, cx, cy, c2):
+    total = 0.0
+    for o in range(cam.size):
+        if not use[o]:
+            continue
+        c, p = cam[o], pt[o]
+        x = R[c, 0, 0] * X[p, 0] + R[c, 0, 1] * X[p, 1] + R[c, 0, 2] * X[p, 2] + t[c, 0]
+        y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
+        z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
+        if z <= 1e-9:
+            s = _BEHIND_S
+        else:
+            ru = fx * x / z + cx - uv[o, 0]
+            rv = fy * y / z + cy - uv[o, 1]
+            s = ru * ru + rv * rv
+        total += 0.5 * c2 * np.log1p(s / c2)
+    return total
+
+
+@njit(cache=True, nogil=True)
+def _exp_so3(w):
+    th = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    Kx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if th < 1e-12:
+        return np.eye(3) + Kx
+    a = np.sin(th) / th
+    b = (1.0 - np.cos(th)) / (th * th)
+    return np.eye(3) + a * Kx + b * (Kx @ Kx)
+
+
+@njit(cache=True, nogil=True)
+def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp, W):
+    """Weighted normal equations: camera blocks ``U`` (F,6,6) and ``gc`` (F,6), point blocks ``V`` (P,3,3)
+    and ``gp`` (P,3), camera-point blocks ``W`` (N,6,3) per observation; gradients are J^T w r."""
+    U[:] = 0.0
+    gc[:] = 0.0
+    V[:] = 0.0
+    gp[:] = 0.0
+    Jc = np.empty((2, 6))
+    Jx = np.empty((2, 3))
+    for o in range(cam.size):
+        if not use[o]:
+            continue
+        c, p = cam[o], pt[o]
+        x = R[c, 0, 0] * X[p, 0] + R[c, 0, 1] * X[p, 1] + R[c, 0, 2] * X[p, 2] + t[c, 0]
+        y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
+        z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
+        if z <= 1e-9:
+            W[o] = 0.0
+            continue
+        iz = 1.0 / z
+        ru = fx * x * iz + cx - uv[o, 0]
+        rv = fy * y * iz + cy - uv[o, 1]
+        w = 1.0 / (1.0 + (ru * ru + rv * rv) / c2)
+        a0, a2 = fx * iz, -fx * x * iz * iz  # d(u)/d(x, z)
+        b1, b2 = fy * iz, -fy * y * iz * iz  # d(v)/d(y, z)
+        for k in range(3):
+            Jx[0, k] = a0 * R[c, 0, k] + a2 * R[c, 2, k]
+            Jx[1, k] = b1 * R[c, 1, k] + b2 * R[c, 2, k]
+        for i in range(3):
+            for j in range(3):
+                V[p, i, j] += w * (Jx[0, i] * Jx[0, j] + Jx[1, i] * Jx[1, j])
+            gp[p, i] += w * (Jx[0, i] * ru + Jx[1, i] * rv)
+        if c < nfix:
+            W[o] = 0.0
+            continue
+        # d X_cam / d(w, dt) = [-[X_cam]x | I]
+        Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * y, a0 * z - a2 * x, -a0 * y
+        Jc[1, 0], Jc[1, 1], Jc[1, 2] = b2 * y - b1 * z, -b2 * x, b1 * x
+        Jc[0, 3], Jc[0, 4], Jc[0, 5] = a0, 0.0, a2
+        Jc[1, 3], Jc[1, 4], Jc[1, 5] = 0.0, b1, b2
+        f = c - nfix
+        for i in range(6):
+            for j in range(6):
+                U[f, i, j] += w * (Jc[0, i] * Jc[0, j] + Jc[1, i] * Jc[1, j])
+            gc[f, i] += w * (Jc[0, i] * ru + Jc[1, i] * rv)
+            for j in range(3):
+                W[o, i, j] = w * (Jc[0, i] * Jx[0, j] + Jc[1, i] * Jx[1, j])
+
+
+@njit(cache=True, nogil=True)
+def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
+    """LM step (dc (F,6), dp (P,3), predicted decrease) for damping ``lam``; ok False when the reduced
+    camera system is not positive definite."""
+    F, P = U.shape[0], V.shape[0]
+    S = np.zeros((6 * F, 6 * F))
+    b = np.zeros(6 * F)
+    for f in range(F):
+        for i in range(6):
+            b[6 * f + i] = -gc[f, i]
+            for j in range(6):
+                S[6 * f + i, 6 * f + j] = U[f, i, j]
+            d = min(max(U[f, i, i], 1e-6), 1e32)
+            S[6 * f + i, 6 * f + i] += lam * d
+    Vinv = np.zeros((P, 3, 3))
+    Va = np.empty((3, 3))
+    Y = np.empty((W.shape[0], 6, 3))
+    for p in range(P):
+        if not free_pt[p]:
+            continue
+        Va[:, :] = V[p]
+        for i in range(3):
+            Va[i, i] += lam * min(max(V[p, i, i], 1e-6), 1e32)
+        Vinv[p] = np.linalg.inv(Va)
+        for a in range(start[p], start[p + 1]):
+            o = order[a]
+            if cam[o] < nfix:
+                continue
+            fa = cam[o] - nfix
+            Y[o] = W[o] @ Vinv[p]
+            for i in range(6):
+                b[6 * fa + i] += Y[o, i, 0] * gp[p, 0] + Y[o, i, 1] * gp[p, 1] + Y[o, i, 2] * gp[p, 2]
+            for a2 in range(start[p], start[p + 1]):
+                o2 = order[a2]
+                if cam[o2] < nfix:
+                    continue
+                fb = cam[o2] - nfix
+                for i in range(6):
+                    for j in range(6):
+                        S[6 * fa + i, 6 * fb + j] -= (Y[o, i, 0] * W[o2, j, 0] + Y[o, i, 1] * W[o2, j, 1]
+                                                      + Y[o, i, 2] * W[o2, j, 2])
+    dc = np.zeros((F, 6))
+    dp = np.zeros((P, 3))
+    if F > 0:
+        for i in range(6 * F):  # a non-positive pivot means the damped system is indefinite
+            if not S[i, i] > 0.0:
+                return dc, dp, 0.0, False
+        try:
+            L = np.linalg.cholesky(S)
+        except Exception:
+            return dc, dp, 0.0, False
+        n = 6 * F
+        x = b.copy()
+        for i in range(n):  # L z = b, then L^T x = z
+            s = x[i]
+            for k in range(i):
+                s -= L[i, k] * x[k]
+            x[i] = s / L[i, i]
+        for i in range(n - 1, -1, -1):
+            s = x[i]
+            for k in range(i + 1, n):
+                s -= L[k, i] * x[k]
+            x[i] = s / L[i, i]
+        for f in range(F):
+            for i in range(6):
+                dc[f, i] = x[6 * f + i]
+    pred = 0.0
+    for f in range(F):
+        for i in range(6):
+            d = min(max(U[f, i, i], 1e-6), 1e32)
+            pred += 0.5 * dc[f, i] * (lam * d * dc[f, i] - gc[f, i])
+    for p in range(P):
+        if not free_pt[p]:
+            continue
+        r = np.empty(3)
+        for i in range(3):
+            r[i] = -gp[p, i]
+        for a in range(start[p], start[p + 1]):
+            o = order[a]
+            if cam[o] < nfix:
+                continue
+            fa = cam[o] - nfix
+            for i in range(3):
+                for k in range(6):
+                    r[i] -= W[o, k, i] * dc[fa, k]
+        for i in range(3):
+            dp[p, i] = Vinv[p, i, 0] * r[0] + Vinv[p, i, 1] * r[1] + Vinv[p, i, 2] * r[2]
+        for i in range(3):
+            d = min(max(V[p, i, i], 1e-6), 1e32)
+            pred += 0.5 * dp[p, i] * (lam * d * dp[p, i] - gp[p, i])
+    return dc, dp, pred, True
+
+
+@njit(cache=True, nogil=True)
+def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, max_iterations,
+                 function_tolerance):
+    """Adjust ``R`` (C,3,3), ``t`` (C,3) and ``X`` (P,3) in place over the ``active`` observations (camera
+    ``cam``, point row ``pt``, pixel ``uv``); returns (iterations, initial cost, final cost). A point with
+    fewer than two active observations keeps its position and its observations are ignored."""
+    C, P, N = R.shape[0], X.shape[0], cam.size
+    F = max(C - nfix, 0)
+    c2 = loss_px * loss_px
+    count = np.zeros(P, dtype=np.int64)
+    for o in range(N):
+        if active[o]:
+            count[pt[o]] += 1
+    free_pt = count >= 2
+    use = np.zeros(N, dtype=np.bool_)
+    for o in range(N):
+        use[o] = active[o] and free_pt[pt[o]]
+    start = np.zeros(P + 1, dtype=np.int64)  # usable observations grouped by point
+    for o in range(N):
+        if use[o]:
+            start[pt[o] + 1] += 1
+    for p in range(P):
+        start[p + 1] += start[p]
+    order = np.empty(start[P], dtype=np.int64)
+    fill = start[:P].copy()
+    for o in range(N):
+        if use[o]:
+            order[fill[pt[o]]] = o
+            fill[pt[o]] += 1
+    U, gc = np.empty((F, 6, 6)), np.empty((F, 6))
+    V, gp = np.empty((P, 3, 3)), np.empty((P, 3))
+    W = np.empty((N, 6, 3))
+    cost = _cost(R, t, X, cam, pt, uv, use, fx, fy, cx, cy, c2)
+    cost0 = cost
+    radius, nu = 1e4, 2.0
+    it = 0
+    R1, t1, X1 = R.copy(), t.copy(), X.copy()
+    relinearize = True
+    while it < max_iterations:
+        it += 1
+        if relinearize:
+            _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp, W)
+        dc, dp, pred, ok = _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, 1.0 / radius)
+        if ok and pred > 0.0:
+            for f in range(F):
+                c = f + nfix
+                E = _exp_so3(dc[f, :3])
+                R1[c] = E @ R[c]
+                t1[c] = E @ t[c] + dc[f, 3:]
+            for p in range(P):
+                for i in range(3):
+                    X1[p, i] = X[p, i] + dp[p, i]
+            new = _cost(R1, t1, X1, cam, pt, uv, use, fx, fy, cx, cy, c2)
+            rho = (cost - new) / pred
+        else:
+            new, rho = cost, -1.0
+        if rho > 1e-3:
+            for f in range(F):
+                R[f + nfix] = R1[f + nfix]
+                t[f + nfix] = t1[f + nfix]
+            X[:, :] = X1
+            done = (cost - new) <= function_tolerance * cost
+            cost = new
+            radius = radius / max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            relinearize = True
+            if done:
+                break
+        else:
+            radius = radius / nu
+            nu *= 2.0
+            relinearize = False
+            if radius < 1e-32:
+                break
+    return it, cost0, cost
+
+
+class NumbaWindowSolve:
+    """``solve(removed, iterations) -> (T_world_cam, X)`` on one :class:`vo.backend.BundleJob` (the
+    interface of :class:`vo.bundle_ceres.CeresWindowSolve`); ``removed`` (mask over the job's observations,
+    or None) leaves those out from then on."""
+
+    def __init__(self, K, image_size, opt, job, row):
+        K = np.asarray(K, dtype=np.float64)
+        self.intr = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+        self.opt, self.job = opt, job
+        T = np.asarray(job.T_world_cam, dtype=np.float64)
+        self.R = np.ascontiguousarray(np.transpose(T[:, :3, :3], (0, 2, 1)))  # cam_from_world
+        self.t = np.ascontiguousarray(-np.einsum("nij,nj->ni", self.R, T[:, :3, 3]))
+        self.X = np.array(job.X, dtype=np.float64, copy=True)
+        self.cam = np.ascontiguousarray(job.ki, dtype=np.int64)
+        self.pt = np.ascontiguousarray(row, dtype=np.int64)
+        self.uv = np.ascontiguousarray(job.uv, dtype=np.float64)
+        self.active = np.ones(self.cam.size, dtype=np.bool_)
+        self.iterations = 0
+
+    def solve(self, removed, iterations: int):
+        if removed is not None:
+            self.active &= ~np.asarray(removed, dtype=bool)
+        it, _, _ = solve_window(self.R, self.t, self.X, self.cam, self.pt, self.uv, self.active,
+                                int(self.job.nfix), *self.intr, float(self.opt.loss_px), int(iterations),
+                                float(self.opt.function_tolerance))
+        self.iterations += int(it)
+        T = np.zeros((self.R.shape[0], 4, 4))
+        T[:, :3, :3] = np.transpose(self.R, (0, 2, 1))
+        T[:, :3, 3] = -np.einsum("nji,nj->ni", self.R, self.t)
+        T[:, 3, 3] = 1.0
+        T[: self.job.nfix] = self.job.T_world_cam[: self.job.nfix]  # bit-exact gauge
+        return T, self.X.copy()
