@@ -99,9 +99,29 @@ def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp
 
 
 @njit(cache=True, nogil=True)
+def _inv3(A, out):
+    """``out`` = inverse of the symmetric 3x3 ``A`` (cofactors); False when singular."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]
+    c02 = A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]
+    det = A[0, 0] * c00 + A[1, 0] * c01 + A[2, 0] * c02
+    if not abs(det) > 0.0:
+        return False
+    i = 1.0 / det
+    out[0, 0], out[0, 1], out[0, 2] = c00 * i, c01 * i, c02 * i
+    out[1, 0], out[2, 0] = out[0, 1], out[0, 2]
+    out[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) * i
+    out[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) * i
+    out[2, 1] = out[1, 2]
+    out[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) * i
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
     """LM step (dc (F,6), dp (P,3), predicted decrease) for damping ``lam``; ok False when the reduced
-    camera system is not positive definite."""
+    camera system is not positive definite. The reduced system is S = U - sum_p W_p V_p^-1 W_p^T,
+    assembled on its upper block triangle and mirrored."""
     F, P = U.shape[0], V.shape[0]
     S = np.zeros((6 * F, 6 * F))
     b = np.zeros(6 * F)
@@ -110,8 +130,7 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
             b[6 * f + i] = -gc[f, i]
             for j in range(6):
                 S[6 * f + i, 6 * f + j] = U[f, i, j]
-            d = min(max(U[f, i, i], 1e-6), 1e32)
-            S[6 * f + i, 6 * f + i] += lam * d
+            S[6 * f + i, 6 * f + i] += lam * min(max(U[f, i, i], 1e-6), 1e32)
     Vinv = np.zeros((P, 3, 3))
     Va = np.empty((3, 3))
     Y = np.empty((W.shape[0], 6, 3))
@@ -121,24 +140,36 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
         Va[:, :] = V[p]
         for i in range(3):
             Va[i, i] += lam * min(max(V[p, i, i], 1e-6), 1e32)
-        Vinv[p] = np.linalg.inv(Va)
+        if not _inv3(Va, Vinv[p]):
+            return np.zeros((F, 6)), np.zeros((P, 3)), 0.0, False
+        Vi = Vinv[p]
         for a in range(start[p], start[p + 1]):
             o = order[a]
             if cam[o] < nfix:
                 continue
             fa = cam[o] - nfix
-            Y[o] = W[o] @ Vinv[p]
             for i in range(6):
-                b[6 * fa + i] += Y[o, i, 0] * gp[p, 0] + Y[o, i, 1] * gp[p, 1] + Y[o, i, 2] * gp[p, 2]
+                w0, w1, w2 = W[o, i, 0], W[o, i, 1], W[o, i, 2]
+                y0 = w0 * Vi[0, 0] + w1 * Vi[1, 0] + w2 * Vi[2, 0]
+                y1 = w0 * Vi[0, 1] + w1 * Vi[1, 1] + w2 * Vi[2, 1]
+                y2 = w0 * Vi[0, 2] + w1 * Vi[1, 2] + w2 * Vi[2, 2]
+                Y[o, i, 0], Y[o, i, 1], Y[o, i, 2] = y0, y1, y2
+                b[6 * fa + i] += y0 * gp[p, 0] + y1 * gp[p, 1] + y2 * gp[p, 2]
             for a2 in range(start[p], start[p + 1]):
                 o2 = order[a2]
-                if cam[o2] < nfix:
+                if cam[o2] < nfix or cam[o2] < cam[o]:
                     continue
                 fb = cam[o2] - nfix
                 for i in range(6):
+                    y0, y1, y2 = Y[o, i, 0], Y[o, i, 1], Y[o, i, 2]
+                    r = 6 * fa + i
                     for j in range(6):
-                        S[6 * fa + i, 6 * fb + j] -= (Y[o, i, 0] * W[o2, j, 0] + Y[o, i, 1] * W[o2, j, 1]
-                                                      + Y[o, i, 2] * W[o2, j, 2])
+                        S[r, 6 * fb + j] -= y0 * W[o2, j, 0] + y1 * W[o2, j, 1] + y2 * W[o2, j, 2]
+    for fa in range(F):  # mirror the off-diagonal blocks
+        for fb in range(fa + 1, F):
+            for i in range(6):
+                for j in range(6):
+                    S[6 * fb + j, 6 * fa + i] = S[6 * fa + i, 6 * fb + j]
     dc = np.zeros((F, 6))
     dp = np.zeros((P, 3))
     if F > 0:
@@ -169,10 +200,10 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
         for i in range(6):
             d = min(max(U[f, i, i], 1e-6), 1e32)
             pred += 0.5 * dc[f, i] * (lam * d * dc[f, i] - gc[f, i])
+    r = np.empty(3)
     for p in range(P):
         if not free_pt[p]:
             continue
-        r = np.empty(3)
         for i in range(3):
             r[i] = -gp[p, i]
         for a in range(start[p], start[p + 1]):
