@@ -39,13 +39,21 @@ def _cost(R, t, X, cam, pt, uv, use, fx, fy, cx, cy, c2):
 
 @njit(cache=True, nogil=True)
 def _exp_so3(w):
-    th = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    Kx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if th < 1e-12:
-        return np.eye(3) + Kx
-    a = np.sin(th) / th
-    b = (1.0 - np.cos(th)) / (th * th)
-    return np.eye(3) + a * Kx + b * (Kx @ Kx)
+    """Rodrigues' formula, written out (numba's ``@`` calls BLAS even for 3 x 3)."""
+    th2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if th2 < 1e-24:
+        a, b = 1.0, 0.5
+    else:
+        th = np.sqrt(th2)
+        a, b = np.sin(th) / th, (1.0 - np.cos(th)) / th2
+    E = np.empty((3, 3))
+    E[0, 0] = 1.0 - b * (w[1] * w[1] + w[2] * w[2])
+    E[1, 1] = 1.0 - b * (w[0] * w[0] + w[2] * w[2])
+    E[2, 2] = 1.0 - b * (w[0] * w[0] + w[1] * w[1])
+    E[0, 1], E[1, 0] = b * w[0] * w[1] - a * w[2], b * w[0] * w[1] + a * w[2]
+    E[0, 2], E[2, 0] = b * w[0] * w[2] + a * w[1], b * w[0] * w[2] - a * w[1]
+    E[1, 2], E[2, 1] = b * w[1] * w[2] - a * w[0], b * w[1] * w[2] + a * w[0]
+    return E
 
 
 @njit(cache=True, nogil=True)
@@ -118,6 +126,38 @@ def _inv3(A, out):
 
 
 @njit(cache=True, nogil=True)
+def _cholesky_solve(A, b):
+    """Solve A x = b in place (``b`` becomes x; ``A``'s lower triangle becomes its Cholesky factor); False
+    when A is not positive definite. Our own loop, not LAPACK: a multithreaded BLAS spinning beside the
+    front end's threads costs more than this 150 x 150 factorisation."""
+    n = b.size
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(n):  # L z = b, then L^T x = z
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * b[k]
+        b[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * b[k]
+        b[i] = s / A[i, i]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
     """LM step (dc (F,6), dp (P,3), predicted decrease) for damping ``lam``; ok False when the reduced
     camera system is not positive definite. The reduced system is S = U - sum_p W_p V_p^-1 W_p^T,
@@ -173,25 +213,9 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
     dc = np.zeros((F, 6))
     dp = np.zeros((P, 3))
     if F > 0:
-        for i in range(6 * F):  # a non-positive pivot means the damped system is indefinite
-            if not S[i, i] > 0.0:
-                return dc, dp, 0.0, False
-        try:
-            L = np.linalg.cholesky(S)
-        except Exception:
+        if not _cholesky_solve(S, b):
             return dc, dp, 0.0, False
-        n = 6 * F
-        x = b.copy()
-        for i in range(n):  # L z = b, then L^T x = z
-            s = x[i]
-            for k in range(i):
-                s -= L[i, k] * x[k]
-            x[i] = s / L[i, i]
-        for i in range(n - 1, -1, -1):
-            s = x[i]
-            for k in range(i + 1, n):
-                s -= L[k, i] * x[k]
-            x[i] = s / L[i, i]
+        x = b
         for f in range(F):
             for i in range(6):
                 dc[f, i] = x[6 * f + i]
@@ -269,8 +293,10 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
             for f in range(F):
                 c = f + nfix
                 E = _exp_so3(dc[f, :3])
-                R1[c] = E @ R[c]
-                t1[c] = E @ t[c] + dc[f, 3:]
+                for i in range(3):
+                    for j in range(3):
+                        R1[c, i, j] = E[i, 0] * R[c, 0, j] + E[i, 1] * R[c, 1, j] + E[i, 2] * R[c, 2, j]
+                    t1[c, i] = E[i, 0] * t[c, 0] + E[i, 1] * t[c, 1] + E[i, 2] * t[c, 2] + dc[f, 3 + i]
             for p in range(P):
                 for i in range(3):
                     X1[p, i] = X[p, i] + dp[p, i]

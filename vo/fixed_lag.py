@@ -17,6 +17,7 @@ import numpy as np
 from vo.frontend import Matches
 from vo.map import Keyframe, Map
 from vo.pipeline import FrameResult, _inv, _orthonormalise
+from vo.transforms import so3_exp, so3_log
 
 
 @dataclass
@@ -50,7 +51,7 @@ class Held:
         T2 = nxt.T_world_cam @ self.T_next_cur
         out = np.eye(4)
         out[:3, 3] = (1.0 - self.w) * T[:3, 3] + self.w * T2[:3, 3]
-        out[:3, :3] = T[:3, :3] @ _rot_exp(self.w * _rot_log(T[:3, :3].T @ T2[:3, :3]))
+        out[:3, :3] = T[:3, :3] @ so3_exp(self.w * so3_log(T[:3, :3].T @ T2[:3, :3]))
         return out
 
 
@@ -145,16 +146,6 @@ class FixedLag:
             h.res.provisional = False
             out.append(h.res)
         return out
-
-
-def _rot_log(R: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_matrix(R).as_rotvec()
-
-
-def _rot_exp(w: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_rotvec(w).as_matrix()
 
 
 def copy_matches(m: Matches) -> Matches:
