@@ -357,3 +357,87 @@ class NumbaWindowSolve:
         T[:, 3, 3] = 1.0
         T[: self.job.nfix] = self.job.T_world_cam[: self.job.nfix]  # bit-exact gauge
         return T, self.X.copy()
+
+
+@njit(cache=True, nogil=True)
+def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_tolerance):
+    """Pose-only version of :func:`solve_window`: camera ``(R, t)`` (cam_from_world, adjusted in place) on
+    fixed points ``X`` (N,3) seen at pixels ``uv`` (N,2), same cost and step rule; returns (iterations,
+    initial cost, final cost)."""
+    n = X.shape[0]
+    cam = np.zeros(n, dtype=np.int64)
+    pt = np.arange(n)
+    use = np.ones(n, dtype=np.bool_)
+    c2 = loss_px * loss_px
+    Rs, ts = R.reshape(1, 3, 3), t.reshape(1, 3)
+    cost = _cost(Rs, ts, X, cam, pt, uv, use, fx, fy, cx, cy, c2)
+    cost0 = cost
+    H, g = np.zeros((6, 6)), np.zeros(6)
+    A, x = np.empty((6, 6)), np.empty(6)
+    R1, t1 = np.empty((1, 3, 3)), np.empty((1, 3))
+    Jc = np.empty((2, 6))
+    radius, nu = 1e4, 2.0
+    it = 0
+    relinearize = True
+    while it < max_iterations:
+        it += 1
+        if relinearize:
+            H[:, :] = 0.0
+            g[:] = 0.0
+            for o in range(n):
+                Xc0 = R[0, 0] * X[o, 0] + R[0, 1] * X[o, 1] + R[0, 2] * X[o, 2] + t[0]
+                Xc1 = R[1, 0] * X[o, 0] + R[1, 1] * X[o, 1] + R[1, 2] * X[o, 2] + t[1]
+                z = R[2, 0] * X[o, 0] + R[2, 1] * X[o, 1] + R[2, 2] * X[o, 2] + t[2]
+                if z <= 1e-9:
+                    continue
+                iz = 1.0 / z
+                ru = fx * Xc0 * iz + cx - uv[o, 0]
+                rv = fy * Xc1 * iz + cy - uv[o, 1]
+                w = 1.0 / (1.0 + (ru * ru + rv * rv) / c2)
+                a0, a2 = fx * iz, -fx * Xc0 * iz * iz
+                b1, b2 = fy * iz, -fy * Xc1 * iz * iz
+                Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * Xc1, a0 * z - a2 * Xc0, -a0 * Xc1
+                Jc[1, 0], Jc[1, 1], Jc[1, 2] = b2 * Xc1 - b1 * z, -b2 * Xc0, b1 * Xc0
+                Jc[0, 3], Jc[0, 4], Jc[0, 5] = a0, 0.0, a2
+                Jc[1, 3], Jc[1, 4], Jc[1, 5] = 0.0, b1, b2
+                for i in range(6):
+                    for j in range(6):
+                        H[i, j] += w * (Jc[0, i] * Jc[0, j] + Jc[1, i] * Jc[1, j])
+                    g[i] += w * (Jc[0, i] * ru + Jc[1, i] * rv)
+        lam = 1.0 / radius
+        A[:, :] = H
+        for i in range(6):
+            A[i, i] += lam * min(max(H[i, i], 1e-6), 1e32)
+            x[i] = -g[i]
+        ok = _cholesky_solve(A, x)
+        pred = 0.0
+        if ok:
+            for i in range(6):
+                pred += 0.5 * x[i] * (lam * min(max(H[i, i], 1e-6), 1e32) * x[i] - g[i])
+        if ok and pred > 0.0:
+            E = _exp_so3(x[:3])
+            for i in range(3):
+                for j in range(3):
+                    R1[0, i, j] = E[i, 0] * R[0, j] + E[i, 1] * R[1, j] + E[i, 2] * R[2, j]
+                t1[0, i] = E[i, 0] * t[0] + E[i, 1] * t[1] + E[i, 2] * t[2] + x[3 + i]
+            new = _cost(R1, t1, X, cam, pt, uv, use, fx, fy, cx, cy, c2)
+            rho = (cost - new) / pred
+        else:
+            new, rho = cost, -1.0
+        if rho > 1e-3:
+            R[:, :] = R1[0]
+            t[:] = t1[0]
+            done = (cost - new) <= function_tolerance * cost
+            cost = new
+            radius = radius / max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            relinearize = True
+            if done:
+                break
+        else:
+            radius = radius / nu
+            nu *= 2.0
+            relinearize = False
+            if radius < 1e-32:
+                break
+    return it, cost0, cost

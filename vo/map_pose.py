@@ -1,5 +1,5 @@
 """A frame's pose on the keyframe map: the map points its matches see, a 1-D resection of E's translation
-length on them, then a pose-only refinement (pycolmap, Cauchy loss).
+length on them, then a pose-only refinement (:func:`vo.bundle_lm.refine_pose`, Cauchy loss).
 
 Conventions as in :mod:`vo.map`: poses 4x4 ``T_world_cam``; undistorted pixels, pinhole ``K``; the two-view
 estimate relates keyframe and frame as X_cur = R X_kf + t (``t`` of unit length).
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vo.bundle_lm import refine_pose
 from vo.frontend import Matches
 from vo.map import Keyframe, Map
 from vo.pipeline import PoseEstimate, _inv, _normalise, _pose
@@ -32,23 +33,17 @@ class MapPose:
     """Poses frames on the map points they see; a frame needs ``min_points`` of them, within ``outlier_px``
     after the refinement (module docstring)."""
 
-    def __init__(self, K, image_size, *, min_points: int, outlier_px: float):
-        import pycolmap
-
+    def __init__(self, K, image_size, *, min_points: int, outlier_px: float, loss_px: float = 1.0,
+                 max_iterations: int = 20):
         self.K = np.asarray(K, dtype=np.float64)
+        self._intr = (float(self.K[0, 0]), float(self.K[1, 1]), float(self.K[0, 2]), float(self.K[1, 2]))
         self.min_points, self.outlier_px = int(min_points), float(outlier_px)
-        self._pc = pycolmap
-        self._camera = pycolmap.Camera(model="PINHOLE", width=int(image_size[0]), height=int(image_size[1]),
-                                       params=[self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
-        self._opts = pycolmap.AbsolutePoseRefinementOptions()
-        self._opts.loss_function_scale = 1.0
-        self._opts.max_num_iterations = 20
+        self.loss_px, self.max_iterations = float(loss_px), int(max_iterations)
 
     def pose(self, mp: Map, kf: Keyframe, m: Matches, est: PoseEstimate | None, T_guess: np.ndarray):
         """(T_world_cur, map points used, bool over matches: map inliers) for matches ``m`` from keyframe
         ``kf``, or None when fewer than ``min_points``. Starts from ``est``'s rotation with the resected
         length (E's inliers only), else from ``T_guess``."""
-        pc = self._pc
         use = est.inliers.copy() if est is not None and est.inliers.shape[0] == len(m) else np.ones(len(m), bool)
         j = kf.index_of(m.ref_ids)
         pid = np.where(j >= 0, kf.pid[np.maximum(j, 0)], -1)
@@ -65,12 +60,13 @@ class MapPose:
             s = resect_scale(X_kf, est.R, t, _normalise(uv, self.K)) if est.degenerate is None else 0.0
             if s is not None:
                 T_cw = _pose(est.R, s * t) @ T_kf_world
-        r = pc.refine_absolute_pose(pc.Rigid3d(pc.Rotation3d(T_cw[:3, :3]), T_cw[:3, 3]),
-                                    uv, X, np.ones((len(uv), 1), dtype=bool), self._camera, self._opts)
-        if r is None:
+        R, t = np.ascontiguousarray(T_cw[:3, :3]), np.ascontiguousarray(T_cw[:3, 3])
+        refine_pose(R, t, np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(uv, dtype=np.float64),
+                    *self._intr, self.loss_px, self.max_iterations, 1e-6)
+        if not (np.isfinite(R).all() and np.isfinite(t).all()):
             return None
         T_cw = np.eye(4)
-        T_cw[:3, :4] = r["cam_from_world"].matrix()
+        T_cw[:3, :3], T_cw[:3, 3] = R, t
         Xc = X @ T_cw[:3, :3].T + T_cw[:3, 3]
         px = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-9) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
         err = np.where(Xc[:, 2] > 0, np.linalg.norm(px - uv, axis=1), np.inf)
