@@ -600,3 +600,37 @@ def test_vo_review_screenshot_renders_the_last_frame_at_1280x800(real_runs, tmp_
     assert "viewer: no view reports an error" in stdout
     img = cv2.imread(str(png))
     assert img is not None and img.shape[:2] == (800, 1280)
+
+
+def _latest_strip_points(rrd, prefix: str) -> np.ndarray:
+    """The vertices of the path under ``prefix`` as the viewer shows it at the last frame: each block's
+    last logged strip, blocks in order, joints counted once."""
+    from rerun.chunk import RrdReader
+
+    last = {}
+    for chunk in RrdReader(rrd).stream():
+        rb = chunk.to_record_batch()
+        if not chunk.entity_path.strip("/").startswith(prefix) or "LineStrips3D:strips" not in rb.schema.names:
+            continue
+        frames = rb.column("frame").to_pylist() if "frame" in rb.schema.names else [None] * rb.num_rows
+        for f, strips in zip(frames, rb.column("LineStrips3D:strips").to_pylist()):
+            if f is not None and strips:
+                key = chunk.entity_path
+                if key not in last or f >= last[key][0]:
+                    last[key] = (f, np.asarray(strips[0], dtype=np.float64))
+    blocks = [last[k][1] for k in sorted(last)]
+    return np.concatenate([b if j == 0 else b[1:] for j, b in enumerate(blocks)]) if blocks else np.zeros((0, 3))
+
+
+def test_the_window_run_records_the_live_path_beside_the_final_one(real_runs):
+    import json
+
+    _, out, gt = real_runs
+    rrd = out / "recording.rrd"
+    live = _latest_strip_points(rrd, "world/trajectory/live")
+    final = _latest_strip_points(rrd, "world/trajectory/estimate")
+    frames = json.loads((out / "metrics.json").read_text())["frames"]
+    assert len(live) == len(final) == frames  # one live and one final pose per frame
+    gap = np.linalg.norm(live - final, axis=1)
+    assert gap.max() > 1e-4 * np.linalg.norm(final[-1] - final[0])  # the backend revised some frames
+    assert len(_latest_strip_points(gt / "recording.rrd", "world/trajectory/live")) == 0  # frame to frame: none

@@ -343,6 +343,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             ref = tap.origins(r) if tap is not None else None
             if rec is not None and hasattr(vo, "window_keyframes"):
                 rec.window(start + stride * i, timestamps[i], vo.window_keyframes())
+                rec.live(start + stride * i, timestamps[i], r.T_world_cam)
             held_now = r.provisional
             if held_now:
                 held[r.index] = (img, i, ref)

@@ -85,7 +85,8 @@ class MetricsSink:
 class RecordingSink:
     """The Rerun recording (:class:`vo.viz.RecordingLogger`): each frame's image, pose, keypoints, points
     and statistics (errors of the step against ground truth where it is known; the position error too
-    when ``metric``, i.e. the scale is metric), and the window's keyframes as they are now."""
+    when ``metric``, i.e. the scale is metric); with the window backend also the window's keyframes as they
+    are now and each frame's live pose (:meth:`live`)."""
 
     def __init__(self, logger, cfg, *, metric: bool):
         self.rec, self.cfg, self.metric = logger, cfg, metric
@@ -109,6 +110,10 @@ class RecordingSink:
 
     def window(self, number: int, timestamp: float, keyframes) -> None:
         self.rec.log_window(number, timestamp=timestamp, keyframes=keyframes)
+
+    def live(self, number: int, timestamp: float, T_world_cam) -> None:
+        """A frame's pose when it was processed (before the backend revised it)."""
+        self.rec.log_live(number, timestamp=timestamp, T_world_cam=T_world_cam)
 
     def series(self, name: str, numbers, values, timestamps) -> None:
         """A whole series at once (e.g. the per-frame ATE once the run is evaluated)."""

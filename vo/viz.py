@@ -17,6 +17,9 @@ Entity layout (:data:`ENTITY`, read back by :mod:`vo.review`)::
     world/keyframes/kNN                     Transform3D + Pinhole: the backend window's keyframes, logged at
                                             the frame being processed (ahead of the released camera pose)
     world/trajectory/estimate/bNNNN         LineStrips3D: the estimate so far, in blocks; .../start: its label
+    world/trajectory/live/bNNNN             LineStrips3D: each frame's pose as it was when the frame was
+                                            processed (the window backend: before its keyframes were
+                                            bundle-adjusted; the estimate is the final path)
     world/trajectory/ground_truth_aligned   Transform3D: ground truth -> estimate frame (Sim(3) or SE(3)
                                             fit of the frames so far, re-fitted every flush and at close)
         .../bNNNN, .../head                 LineStrips3D of the ground truth so far (its own coordinates);
@@ -74,6 +77,7 @@ ENTITY = {
     "points": "world/points",
     "keyframes": "world/keyframes",
     "estimate": "world/trajectory/estimate",
+    "live": "world/trajectory/live",
     "gt_aligned": "world/trajectory/ground_truth_aligned",
     "gt_raw": "world/trajectory/ground_truth_raw",
     "stats": "stats",
@@ -85,6 +89,9 @@ ENTITY = {
 KEYPOINT_CLASSES = ((0, "keypoint", (240, 210, 40, 255)), (1, "inlier", (40, 220, 60, 255)),
                     (2, "outlier", (235, 50, 40, 255)))
 _EST_COLOR = [255, 140, 0]
+_LIVE_COLOR = [220, 60, 200]
+_LIVE_LEGEND = (f"**magenta** (window backend): the live estimate, each frame's pose when it was processed "
+                f"(`{ENTITY['live']}`); orange is the final path after bundle adjustment")
 _GT_COLOR = [60, 140, 255]
 _GT_RAW_COLOR = [150, 150, 170]
 _KF_COLOR = [255, 200, 120]
@@ -253,6 +260,8 @@ class RecordingLogger:
         self.rec = rr.RecordingStream("vo", recording_id=None)
         self.frames_logged = 0
         self._est = _Blocks(ENTITY["estimate"])
+        self._live = _Blocks(ENTITY["live"])
+        self.live_logged = 0
         self._gt_blocks = _Blocks(ENTITY["gt_aligned"])
         self._gt_prev_frame = False  # whether the previous logged frame had ground truth
         self._pairs_est: list[np.ndarray] = []  # positions with ground truth, for the alignment
@@ -303,8 +312,9 @@ class RecordingLogger:
             labels=["estimate"], colors=[_EST_COLOR], radii=[-4.0], show_labels=True), static=True)
         if self._gt is None:  # nothing to align: the legend never changes
             unit = "m" if self.alignment_mode == "se3" else "relative scale, no ground truth to fix it"
-            self.rec.log(ENTITY["legend"], rr.TextDocument(f"**orange**: estimate (`{ENTITY['estimate']}`, {unit})",
-                                                           media_type="text/markdown"), static=True)
+            self.rec.log(ENTITY["legend"], rr.TextDocument(f"**orange**: estimate (`{ENTITY['estimate']}`, {unit})"
+                                                           f"  \n{_LIVE_LEGEND}", media_type="text/markdown"),
+                         static=True)
         else:
             self._log_gt_raw()
             self.rec.log(ENTITY["gt_aligned"] + "/head", rr.Points3D.from_fields(
@@ -449,7 +459,8 @@ class RecordingLogger:
         md = (f"**orange**: estimate (`{ENTITY['estimate']}`, {unit})  \n"
               f"**blue**: {label}, fitted on the {a['frames']} frames so far, ATE {a['ate_rmse_m']:.4g} m "
               f"(`{ENTITY['gt_aligned']}`)  \n"
-              f"**grey** (hidden, toggle it in the 3D view): ground truth as given (`{ENTITY['gt_raw']}`)")
+              f"**grey** (hidden, toggle it in the 3D view): ground truth as given (`{ENTITY['gt_raw']}`)  \n"
+              f"{_LIVE_LEGEND}")
         self.rec.send_columns(ENTITY["legend"], indexes=idx,
                               columns=rr.TextDocument.columns(text=[md], media_type=["text/markdown"]))
 
@@ -746,6 +757,21 @@ class RecordingLogger:
             if self._pairs_est:
                 self._log_alignment()
             self.flush()
+
+    def log_live(self, i: int, *, timestamp: float, T_world_cam) -> None:
+        """Log frame ``i``'s pose as it is now, when it is processed (``world/trajectory/live``); the final
+        pose comes later with :meth:`log_frame`. Where the two paths differ, the backend revised it."""
+        if self._closed:
+            raise ValueError("RecordingLogger.log_live: the logger is closed")
+        T = np.asarray(T_world_cam, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"T_world_cam: expected a finite 4x4 pose, got shape {T.shape}")
+        ts = float(timestamp)
+        if self._time_as_timestamp is None:
+            self._time_as_timestamp = _epoch_like(ts)
+        ent, strip = self._strip_row(self._live, T[:3, 3].copy(), _LIVE_COLOR, -1.5)
+        self._buf(ent).append((int(i), ts, strip))
+        self.live_logged += 1
 
     def log_window(self, i: int, *, timestamp: float, keyframes) -> None:
         """Log the backend window's keyframes, ``keyframes`` [(frame index, 4x4 T_world_cam)], at frame
