@@ -94,14 +94,24 @@ def background(data: np.ndarray, point_dim: int | None, rows: int = BACKGROUND_R
     d = data.shape[1]
     lo, hi = np.quantile(data, BACKGROUND_QUANTILES, axis=0)
     step = int(point_dim) if point_dim and d % int(point_dim) == 0 else d
-    rng = np.random.default_rng(seed)
-    out = rng.random((rows, d))
+    sides, centre = hi - lo, 0.5 * (lo + hi)
     for c in range(0, d, step):
-        sides = hi[c:c + step] - lo[c:c + step]
-        sides = np.maximum(sides, MIN_SIDE_RATIO * sides.max())
-        centre = 0.5 * (lo[c:c + step] + hi[c:c + step])
-        out[:, c:c + step] = centre + (out[:, c:c + step] - 0.5) * sides
-    return out
+        sides[c:c + step] = np.maximum(sides[c:c + step], MIN_SIDE_RATIO * sides[c:c + step].max())
+    return centre + (_unit_draw(rows, d, seed) - 0.5) * sides
+
+
+_UNIT_DRAWS: dict = {}  # (rows, d, seed) -> the fixed uniform draw in [0, 1)^d (read-only, a few of them)
+
+
+def _unit_draw(rows: int, d: int, seed: int) -> np.ndarray:
+    key = (int(rows), int(d), int(seed))
+    u = _UNIT_DRAWS.get(key)
+    if u is None:
+        u = np.random.default_rng(seed).random((rows, d))
+        u.flags.writeable = False
+        if len(_UNIT_DRAWS) < 16:
+            _UNIT_DRAWS[key] = u
+    return u
 
 
 def chance_probability(model, params: np.ndarray, data: np.ndarray, threshold: float) -> float:
