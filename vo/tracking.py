@@ -3,7 +3,7 @@
 Per frame: the front end matches the current keyframe to the image; our RANSAC
 (:func:`ransac.estimate_relative_pose`) gives the rotation, the translation direction and the inliers;
 the map points those inliers observe fix the translation's length (a 1-D resection along E's direction)
-and a pose-only refinement on them (Cauchy loss, pycolmap) gives ``T_world_cam``. A frame becomes a
+and a pose-only refinement on them (Cauchy loss, :mod:`vo.map_pose`) gives ``T_world_cam``. A frame becomes a
 keyframe (:class:`KeyframePolicy`) when the flow or the share of tracked map points says so; then tracks
 long enough are triangulated from the oldest keyframe that saw them, and every ``BundleOptions.every``
 keyframes the window is bundle-adjusted (:mod:`vo.backend`). The first pair of a segment (the start, or
