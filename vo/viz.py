@@ -661,14 +661,7 @@ class RecordingLogger:
         (see the class docstring); ``image_file`` the frame's file: shown in colour when the input is
         colour (``image``, gray, otherwise). Frames are sent every ``flush_every`` frames.
         """
-        if self._closed:
-            raise ValueError("RecordingLogger.log_frame: the logger is closed")
-        T = np.asarray(T_world_cam, dtype=np.float64)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise ValueError(f"T_world_cam: expected a finite 4x4 pose, got shape {T.shape}")
-        ts = float(timestamp)
-        if not math.isfinite(ts):
-            raise ValueError(f"timestamp: expected a finite number of seconds, got {timestamp!r}")
+        T, ts = self._pose_and_time("log_frame", T_world_cam, timestamp)
         i = int(i)
         # validate and convert everything before buffering anything, so a bad frame leaves no trace
         g = self._gt_of(i, gt_pose)
@@ -758,15 +751,22 @@ class RecordingLogger:
                 self._log_alignment()
             self.flush()
 
-    def log_live(self, i: int, *, timestamp: float, T_world_cam) -> None:
-        """Log frame ``i``'s pose as it is now, when it is processed (``world/trajectory/live``); the final
-        pose comes later with :meth:`log_frame`. Where the two paths differ, the backend revised it."""
+    def _pose_and_time(self, method: str, T_world_cam, timestamp) -> tuple[np.ndarray, float]:
+        """The pose as a finite 4x4 float array and the timestamp as finite seconds, or ValueError."""
         if self._closed:
-            raise ValueError("RecordingLogger.log_live: the logger is closed")
+            raise ValueError(f"RecordingLogger.{method}: the logger is closed")
         T = np.asarray(T_world_cam, dtype=np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"T_world_cam: expected a finite 4x4 pose, got shape {T.shape}")
         ts = float(timestamp)
+        if not math.isfinite(ts):
+            raise ValueError(f"timestamp: expected a finite number of seconds, got {timestamp!r}")
+        return T, ts
+
+    def log_live(self, i: int, *, timestamp: float, T_world_cam) -> None:
+        """Log frame ``i``'s pose as it is now, when it is processed (``world/trajectory/live``); the final
+        pose comes later with :meth:`log_frame`. Where the two paths differ, the backend revised it."""
+        T, ts = self._pose_and_time("log_live", T_world_cam, timestamp)
         if self._time_as_timestamp is None:
             self._time_as_timestamp = _epoch_like(ts)
         ent, strip = self._strip_row(self._live, T[:3, 3].copy(), _LIVE_COLOR, -1.5)
