@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ransac.solvers.five_point import five_point, five_point_batch, five_point_batch_kernel
+from ransac.solvers.five_point import _batch_kernel, five_point, five_point_batch, five_point_batch_kernel
 from tests.test_solvers_problems import MOTIONS, distance_up_to_sign, essential_true, make_problem
 
 # ---------------------------------------------------------------------------------------------------------
@@ -134,11 +134,35 @@ def test_batch_matches_single_calls_and_owner_indexes_samples():
     x1, x2, _, _, _ = make_problem(rng, 30)
     samples = rng.permuted(np.tile(np.arange(30), (12, 1)), axis=1)[:, :5]
     Es, owner = five_point_batch(x1, x2, samples)
-    assert five_point_batch_kernel.signatures  # the compiled path ran
+    assert _batch_kernel.signatures  # the compiled path ran
     assert np.all(np.diff(owner) >= 0) and set(owner) <= set(range(12))
     for b in range(12):
         single = five_point(x1[samples[b]], x2[samples[b]])
         np.testing.assert_allclose(Es[owner == b], single, atol=0)
+
+
+def test_ill_conditioned_samples_go_to_the_action_matrix_and_merge_back_in_sample_order():
+    # a tiny baseline makes most eliminations ill-conditioned: those samples are solved by the separate
+    # action-matrix kernel and merged back, so the batch equals solving each sample on its own
+    rng = np.random.default_rng(5)
+    n = 60
+    X = np.c_[rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(4, 40, n)]
+    c, s = np.cos(0.02), np.sin(0.02)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    # rows 0..n-1: a tiny baseline (ill-conditioned samples), rows n..2n-1: a well-conditioned baseline
+    Y = np.concatenate([X @ R.T + np.array([1e-4, 0.0, 0.0]), X @ R.T + np.array([0.3, 0.0, 0.1])])
+    x1 = np.ascontiguousarray(np.concatenate([X, X])[:, :2] / np.concatenate([X, X])[:, 2:])
+    x2 = np.ascontiguousarray(Y[:, :2] / Y[:, 2:])
+    samples = np.stack([rng.choice(n, 5, replace=False) + n * (b % 2) for b in range(40)]).astype(np.int64)
+    _, _, pending = _batch_kernel(x1, x2, samples)
+    assert 0 < len(pending) < len(samples)  # both paths run
+    Es, owner = five_point_batch(x1, x2, samples)
+    assert np.all(np.diff(owner) >= 0)
+    for b in range(len(samples)):
+        single = five_point(x1[samples[b]], x2[samples[b]])
+        np.testing.assert_array_equal(Es[owner == b], single)
+    det, trace = _constraint_residuals(Es)
+    assert det.max() < 1e-9 and trace.max() < 1e-9
 
 
 def test_degenerate_samples_give_no_solutions_and_no_nans():

@@ -325,9 +325,9 @@ def _project3(M, essential, out):
         return False
     if essential:
         # u_k = M v_k / s_k (k = 0, 1), Gram-Schmidt for safety; E = (u0 v0^T + u1 v1^T) / sqrt(2)
-        u0 = _mv(M, V, 0)
+        u0 = _mv(M, V, np.int64(0))
         u0 /= np.sqrt(np.dot(u0, u0))
-        u1 = _mv(M, V, 1)
+        u1 = _mv(M, V, np.int64(1))
         u1 -= np.dot(u0, u1) * u0
         nu = np.sqrt(np.dot(u1, u1))
         if not (nu > 0.0):
@@ -340,7 +340,7 @@ def _project3(M, essential, out):
     else:
         # F = M (I - v2 v2^T): drops the smallest singular value exactly
         v2 = V[:, 2].copy()
-        Mv = _mv(M, V, 2)
+        Mv = _mv(M, V, np.int64(2))
         nrm = 0.0
         for i in range(3):
             for j in range(3):

@@ -410,7 +410,7 @@ def _refine_xyz(G, x, y, z, mon, full=False):
     at most _GN_ITERS steps, returns the iterate with the smallest residual. mon: (8, 20) scratch.
     full: G is the unreduced constraint matrix (f_r = sum_c G[r, c] mon_c over all 20 monomials)."""
     cstart = 0 if full else 10
-    _monomials(x, y, z, mon, False)
+    _monomials(x, y, z, mon, np.bool_(False))
     res = _residual(G, mon, full)
     bx = x
     by = y
@@ -419,7 +419,7 @@ def _refine_xyz(G, x, y, z, mon, full=False):
     for _ in range(_GN_ITERS):
         if res <= _EXACT_REL_RESIDUAL:
             break
-        _monomials(x, y, z, mon, True)
+        _monomials(x, y, z, mon, np.bool_(True))
         j0 = mon[4, :10]
         j1 = mon[5, :10]
         j2 = mon[6, :10]
@@ -475,7 +475,7 @@ def _refine_xyz(G, x, y, z, mon, full=False):
         x += d0
         y += d1
         z += d2
-        _monomials(x, y, z, mon, False)
+        _monomials(x, y, z, mon, np.bool_(False))
         res = _residual(G, mon, full)
         if res < best:
             best = res
@@ -496,14 +496,16 @@ def _make_work():
 
 @nb.njit(cache=True, nogil=True)
 def _solve_sample(x1, x2, idx, out, m, work):
-    """Append the essential matrices of one five-point sample to out starting at row m; returns the new m."""
+    """Append the essential matrices of one five-point sample to out starting at row m; returns the new m, or
+    -1 (nothing appended) when every elimination is ill-conditioned: the sample is then for
+    :func:`_fallback_kernel` (the action-matrix eigen-solve, compiled only when a batch needs it)."""
     basis, M, V, beta, A, Bx, By, Bc, pw, npoly, rw, mon = work
     if not _null_basis(x1, x2, idx, basis, M, V, beta):
         return m
     # the elimination's conditioning depends on which null vector plays W: if it is poor, retry with the
     # basis mixed by fixed orthogonal 4x4 matrices and keep the best-conditioned attempt
     best_piv = 0.0
-    best_k = -1
+    best_k = np.int64(-1)  # np.int64: not a literal (a literal argument is one more compiled specialisation)
     for k in range(_MIX.shape[0]):
         if k > 0:
             _mix_basis(basis, k, M)
@@ -519,8 +521,7 @@ def _solve_sample(x1, x2, idx, out, m, work):
         if best_piv < _FALLBACK_PIVOT:
             # every elimination of Nister's block is ill-conditioned (rare; near-degenerate, mostly small
             # baselines): solve this sample with the action matrix of the cubic-monomial block instead
-            _mix_basis(basis, 0, M)
-            return _solve_action_matrix(x1, x2, idx, basis, out, m, A)
+            return -1
         if best_k != _MIX.shape[0] - 1:
             _mix_basis(basis, best_k, M)
             _constraint_matrix(basis, A)
@@ -532,9 +533,9 @@ def _solve_sample(x1, x2, idx, out, m, work):
     rev = rw[7]
     for i in range(nr):
         z = roots[i]
-        r0x, r0y, r0c = _eval_row(Bx, By, Bc, 0, z, rev[i])
-        r1x, r1y, r1c = _eval_row(Bx, By, Bc, 1, z, rev[i])
-        r2x, r2y, r2c = _eval_row(Bx, By, Bc, 2, z, rev[i])
+        r0x, r0y, r0c = _eval_row(Bx, By, Bc, np.int64(0), z, rev[i])
+        r1x, r1y, r1c = _eval_row(Bx, By, Bc, np.int64(1), z, rev[i])
+        r2x, r2y, r2c = _eval_row(Bx, By, Bc, np.int64(2), z, rev[i])
         # null vector (x, y, 1) ~ the largest cross product of two rows
         best = -1.0
         v0 = 0.0
@@ -576,7 +577,7 @@ def _solve_sample(x1, x2, idx, out, m, work):
             x = cx / cw
             y = cy / cw
             zz = cz / cw
-            x, y, zz = _refine_xyz(A, x, y, zz, mon)
+            x, y, zz = _refine_xyz(A, x, y, zz, mon, np.bool_(False))
             cx = x
             cy = y
             cz = zz
@@ -657,7 +658,7 @@ def _solve_action_matrix(x1, x2, idx, basis, out, m, A):
         cz = (V[8, k] * ph).real
         cw = (V[9, k] * ph).real
         if abs(cw) > 1e-4 * max(abs(cx), abs(cy), abs(cz)):
-            cx, cy, cz = _refine_xyz(A, cx / cw, cy / cw, cz / cw, mon, True)
+            cx, cy, cz = _refine_xyz(A, cx / cw, cy / cw, cz / cw, mon, np.bool_(True))
             cw = 1.0
         nrm = 0.0
         for q in range(9):
@@ -708,19 +709,65 @@ def _project_essential(E):
 
 
 @nb.njit(cache=True, nogil=True)
-def five_point_batch_kernel(x1, x2, samples):
-    """Compiled core of :func:`five_point_batch` (no input checks): (Es (M, 3, 3), owner (M,))."""
+def _batch_kernel(x1, x2, samples):
+    """(Es (M, 3, 3), owner (M,), pending (P,)): the solutions of every sample but the ``pending`` ones, whose
+    eliminations were all ill-conditioned (rare; see :func:`_fallback_kernel`)."""
     B = samples.shape[0]
     out = np.empty((10 * B + 10, 3, 3))
     owner = np.empty(10 * B + 10, dtype=np.int64)
-    m = 0
+    pending = np.empty(B, dtype=np.int64)
+    m = np.int64(0)
+    p = 0
     work = _make_work()
     for b in range(B):
         m2 = _solve_sample(x1, x2, samples[b], out, m, work)
+        if m2 < 0:
+            pending[p] = b
+            p += 1
+            continue
+        for k in range(m, m2):
+            owner[k] = b
+        m = m2
+    return out[:m].copy(), owner[:m].copy(), pending[:p].copy()
+
+
+@nb.njit(cache=True, nogil=True)
+def _fallback_kernel(x1, x2, samples, pending):
+    """(Es, owner) of the samples ``pending`` (rows of samples) by the action-matrix eigen-solve, with the null
+    basis exactly as :func:`_solve_sample` left it (the QR basis, mixed by _MIX[0]). A kernel of its own, so
+    that its LAPACK eigen-solve (complex) compiles only when a batch has such a sample."""
+    P = pending.shape[0]
+    out = np.empty((10 * P + 10, 3, 3))
+    owner = np.empty(10 * P + 10, dtype=np.int64)
+    m = np.int64(0)
+    work = _make_work()
+    basis, M, V, beta, A = work[0], work[1], work[2], work[3], work[4]
+    for q in range(P):
+        b = pending[q]
+        idx = samples[b]
+        if not _null_basis(x1, x2, idx, basis, M, V, beta):
+            continue
+        _mix_basis(basis, np.int64(1), M)  # stores the QR basis in M, as the first re-mix in _solve_sample does
+        _mix_basis(basis, np.int64(0), M)
+        m2 = _solve_action_matrix(x1, x2, idx, basis, out, m, A)
         for k in range(m, m2):
             owner[k] = b
         m = m2
     return out[:m].copy(), owner[:m].copy()
+
+
+def five_point_batch_kernel(x1, x2, samples):
+    """Core of :func:`five_point_batch` (no input checks: float64 C-contiguous (N, 2) points, int64 (B, 5)
+    samples): (Es (M, 3, 3), owner (M,)), the solutions ordered by sample. Two compiled kernels: the
+    elimination for every sample and, only for a batch that has ill-conditioned samples, the action-matrix
+    eigen-solve for those (merged back in sample order)."""
+    Es, owner, pending = _batch_kernel(x1, x2, samples)
+    if len(pending) == 0:
+        return Es, owner
+    Es2, owner2 = _fallback_kernel(x1, x2, samples, pending)
+    owner = np.concatenate([owner, owner2])
+    order = np.argsort(owner, kind="stable")
+    return np.concatenate([Es, Es2])[order], owner[order]
 
 
 def five_point_batch(x1, x2, samples) -> tuple[np.ndarray, np.ndarray]:

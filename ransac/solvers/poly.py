@@ -231,7 +231,7 @@ def real_roots_ws(c, ws):
     d = c.shape[0] - 1
     dg = _strip(c, d, 1e-15)
     # direct search on [-1, 1] (the interval is half-open on the left: start just below -1)
-    n1 = _roots_in(c, dg, -1.0 - 2.3e-16, 1.0, out, 0, S, degs, r, stk, stv)
+    n1 = _roots_in(c, dg, -1.0 - 2.3e-16, 1.0, out, np.int64(0), S, degs, r, stk, stv)
     for k in range(d + 1):
         rc[k] = c[d - k]
     dr = _strip(rc, d, 1e-15)
