@@ -20,13 +20,13 @@ kernels compile only when a two-view estimator is first used.
 import importlib as _importlib
 
 from ransac._numba_cache import ensure_consistent_cache as _ensure_consistent_cache
-from ransac._numba_cache import announce_slow_compiles as _announce_slow_compiles
+from ransac._numba_cache import announce_library_compiles as _announce_library_compiles
 
 __version__ = "0.1.0"
 
 # drop numba kernels cached from older sources before any kernel module is imported
 _ensure_consistent_cache()
-_announce_slow_compiles(3.0)  # one INFO line on the 'ransac' logger when kernels compile (a cold cache)
+_announce_library_compiles()  # one INFO line on the 'ransac' logger when its kernels compile (a cold cache)
 
 # public name -> module that defines it
 _EXPORTS = {

@@ -7,6 +7,9 @@ changes, which can crash. On import of :mod:`ransac` we fingerprint every
 source file of the package (path, size, mtime) and, when the fingerprint
 differs from the one stored beside the cache, drop all cached kernels so they
 are compiled afresh. Costs a few dozen ``stat`` calls; never raises.
+
+Also the notice while kernels compile (:func:`announce_compiles`: numba's compile events, which fire on a
+cache miss only).
 """
 from __future__ import annotations
 
@@ -43,46 +46,43 @@ def ensure_consistent_cache() -> bool:
         return False
 
 
-_NOTICE = ("compiling numba kernels (first use after an install or a source change, about 1-2 minutes; "
-           "cached in the package's __pycache__ afterwards)")
+#: seconds the kernels of a first estimate_relative_pose take to compile on an empty cache (measured on 2
+#: cores: scripts/bench_cold_start.py); only quoted in the notice
+COLD_COMPILE_S = 60
+NOTICE = (f"ransac: compiling numba kernels (first use, ~{COLD_COMPILE_S} s; cached afterwards)")
 _announced = False
 
 
-def announce_slow_compiles(after_s: float = 1.0):
-    """Log ``_NOTICE`` once per process at INFO on the ``ransac`` logger when a numba compilation (or cache
-    load) of any kernel takes longer than ``after_s``: a cold cache, so the call will take long. Returns
-    the listener (for ``numba.core.event.unregister("numba:compile", ...)``), None when numba's event API
-    is missing. Never raises."""
+def announce_compiles(callback, prefixes=("ransac",)):
+    """Call ``callback()`` once, when the first numba compilation of a kernel defined in a module named by
+    ``prefixes`` starts: numba fires ``numba:compile`` only on a cache miss, so nothing happens while every
+    kernel loads from the cache (a warm start). Returns the listener (for
+    ``numba.core.event.unregister("numba:compile", ...)``), None when numba's event API is missing. Never
+    raises; the callback's own exceptions are swallowed."""
     try:
-        import logging
-        import threading
-
         from numba.core import event
     except Exception:
         return None
-    log = logging.getLogger("ransac")
-    state = {"depth": 0, "timer": None}
-
-    def fire():
-        global _announced
-        if not _announced:
-            _announced = True
-            log.info(_NOTICE)
+    prefixes = tuple(prefixes)
+    state = {"fired": False}
 
     class _Listener(event.Listener):
         def on_start(self, ev):
-            state["depth"] += 1
-            if state["depth"] == 1 and not _announced:
-                t = threading.Timer(after_s, fire)
-                t.daemon = True
-                state["timer"] = t
-                t.start()
+            if state["fired"]:
+                return
+            try:
+                module = ev.data["dispatcher"].py_func.__module__ or ""
+            except Exception:
+                return
+            if any(module == p or module.startswith(p + ".") for p in prefixes):
+                state["fired"] = True
+                try:
+                    callback()
+                except Exception:
+                    pass
 
         def on_end(self, ev):
-            state["depth"] = max(0, state["depth"] - 1)
-            if state["depth"] == 0 and state["timer"] is not None:
-                state["timer"].cancel()
-                state["timer"] = None
+            pass
 
     listener = _Listener()
     try:
@@ -90,3 +90,18 @@ def announce_slow_compiles(after_s: float = 1.0):
     except Exception:
         return None
     return listener
+
+
+def _log_notice():
+    global _announced
+    if not _announced:
+        _announced = True
+        import logging
+
+        logging.getLogger("ransac").info(NOTICE)
+
+
+def announce_library_compiles():
+    """The library's notice: one INFO line (:data:`NOTICE`) on the ``ransac`` logger per process, as the first
+    of its kernels starts compiling (a cold cache); none on a warm start."""
+    return announce_compiles(_log_notice, ("ransac",))

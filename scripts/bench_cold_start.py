@@ -73,6 +73,9 @@ def child(profile: bool) -> dict:
                                str(ev.data["args"])))
 
         event.register("numba:compile", _L())
+    import logging
+
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
     t1 = time.perf_counter()
     import ransac
     t_import = time.perf_counter() - t1
@@ -141,19 +144,8 @@ def run_vo(cache_dir: str, out_dir: str) -> dict:
     return {"first_pose_s": first, "total_s": total, "rc": p.returncode, "stderr": err.strip()}
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--profile", action="store_true", help="per-kernel compile time of the cold run")
-    ap.add_argument("--warm", type=int, default=1, help="warm runs after the cold one (default 1)")
-    ap.add_argument("--vo", action="store_true", help="also time `vo run` cold and warm (its own empty cache)")
-    ap.add_argument("--top", type=int, default=25, help="kernels listed with --profile (default 25)")
-    ap.add_argument("--json", default=None, help="write all numbers here")
-    args = ap.parse_args()
-    if args.child:
-        print(json.dumps(child(args.profile)))
-        return
-    report = {}
+def library(args, report):
+    """Cold and warm first calls of the library (fills report)."""
     with tempfile.TemporaryDirectory(prefix="numba-cold-") as cache:
         cold = run_child(cache, args.profile)
         warm = [run_child(cache, False) for _ in range(args.warm)]
@@ -164,7 +156,9 @@ def main():
         print(f"{name:6} {r['import_s']:9.2f} {r['first_call_s']:11.2f} {r['first_call_cpu_s']:8.2f} "
               f"{r['second_call_s']:11.3f} "
               f"{r['process_s']:10.2f}   ok={r['success']}")
-    notice = [line for line in cold["stderr"].splitlines() if "compiling" in line]
+    for name, r in [("cold", cold)] + [("warm", w) for w in warm]:
+        lines = [line for line in r["stderr"].splitlines() if "compiling numba kernels" in line]
+        print(f"  {name}: {len(lines)} notice line(s) on the 'ransac' logger {lines[:1]}")
     if args.profile:
         ev = cold["events"]
         by = {}
@@ -187,6 +181,26 @@ def main():
                 for one in sg:
                     print(f"      {one}")
         report["profile"] = {n: {"self_s": v[0], "count": v[1], "signatures": v[2]} for n, v in by.items()}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--profile", action="store_true", help="per-kernel compile time of the cold run")
+    ap.add_argument("--warm", type=int, default=1, help="warm runs after the cold one (default 1)")
+    ap.add_argument("--vo", action="store_true", help="also time `vo run` cold and warm (its own empty cache)")
+    ap.add_argument("--only-vo", action="store_true", help="only the `vo run` timing")
+    ap.add_argument("--top", type=int, default=25, help="kernels listed with --profile (default 25)")
+    ap.add_argument("--json", default=None, help="write all numbers here")
+    args = ap.parse_args()
+    if args.child:
+        print(json.dumps(child(args.profile)))
+        return
+    report = {}
+    if args.only_vo:
+        args.vo = True
+    else:
+        library(args, report)
     if args.vo:
         with tempfile.TemporaryDirectory(prefix="numba-cold-vo-") as cache, \
                 tempfile.TemporaryDirectory(prefix="vo-out-") as out_dir:

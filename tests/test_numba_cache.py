@@ -33,49 +33,64 @@ def test_cached_kernels_are_dropped_when_a_source_changes(tmp_path, monkeypatch)
     assert not any(k.exists() for k in kernels)
 
 
-def test_a_slow_compilation_is_announced_once_at_info(caplog, monkeypatch):
-    import logging
-
+def _kernel_in(module, offset):
     import numba
 
+    def add(x):
+        return x + offset
+
+    add.__module__ = module
+    return numba.njit(cache=False)(add)
+
+
+def test_a_compilation_of_a_ransac_kernel_is_announced_once(monkeypatch):
     from numba.core import event
 
-    monkeypatch.setattr(guard, "_announced", False)
-    listener = guard.announce_slow_compiles(0.0)  # every compilation counts as slow
-    caplog.set_level(logging.INFO, logger="ransac")
-
-    @numba.njit(cache=False)
-    def add_one(x):
-        return x + 1
-
-    @numba.njit(cache=False)
-    def add_two(x):
-        return x + 2
-
-    add_one(1)
-    add_two(1)
-    import time
-    time.sleep(0.05)  # the notice comes from a timer thread
-    event.unregister("numba:compile", listener)
-    notices = [r for r in caplog.records if r.name == "ransac" and "compiling numba kernels" in r.message]
-    assert len(notices) == 1
+    calls = []
+    listener = guard.announce_compiles(lambda: calls.append(1), ("ransac",))
+    try:
+        _kernel_in("ransac.fake_kernels", 1)(1)
+        _kernel_in("ransac.fake_kernels", 2)(1)
+    finally:
+        event.unregister("numba:compile", listener)
+    assert calls == [1]
 
 
-def test_a_fast_compilation_is_not_announced(caplog, monkeypatch):
-    import logging
-
-    import numba
-
+def test_a_compilation_outside_the_package_is_not_announced():
     from numba.core import event
 
-    monkeypatch.setattr(guard, "_announced", False)
-    listener = guard.announce_slow_compiles(30.0)
-    caplog.set_level(logging.INFO, logger="ransac")
+    calls = []
+    listener = guard.announce_compiles(lambda: calls.append(1), ("ransac",))
+    try:
+        _kernel_in("ransacky_user_code", 3)(1)  # a prefix of the name only
+        _kernel_in("user_code", 4)(1)
+    finally:
+        event.unregister("numba:compile", listener)
+    assert calls == []
 
-    @numba.njit(cache=False)
-    def add_three(x):
-        return x + 3
 
-    add_three(1)
-    event.unregister("numba:compile", listener)
-    assert not [r for r in caplog.records if "compiling numba kernels" in r.message]
+_CHILD = """
+import logging, sys
+logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s %(message)s")
+import numpy as np
+from ransac.sampling import floyd_sample
+floyd_sample(np.random.default_rng(0), 50, 5, 4)
+"""
+
+
+def test_the_notice_is_logged_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
+    # a fresh process with an empty numba cache: the first kernel compiles (notice); the same process
+    # again loads it from the cache (no notice). One small kernel, not the two-view set (about a minute)
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(root))
+    runs = [subprocess.run([sys.executable, "-c", _CHILD], env=env, cwd=root, capture_output=True, text=True,
+                           timeout=120) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    cold, warm = (r.stderr for r in runs)
+    assert cold.count(guard.NOTICE) == 1, cold
+    assert guard.NOTICE not in warm, warm

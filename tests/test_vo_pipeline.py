@@ -491,3 +491,28 @@ def test_warm_up_runs_every_compiled_path_of_the_loop(monkeypatch):
     assert called == ["rotation"]
     warm_up(VOConfig())  # tracks are aligned by default
     assert called == ["rotation", "rotation", "align"]
+
+
+def test_run_warm_up_prints_one_line_when_kernels_compile_and_none_when_cached(monkeypatch, capsys):
+    """vo run's warm-up says on stderr, once, that numba compiles (a cache miss of a ransac or vo kernel);
+    a warm-up that only loads or reuses kernels prints nothing."""
+    import numba
+
+    import vo.pipeline
+    from vo import runner
+
+    def make(module, offset):
+        def add(x):
+            return x + offset
+
+        add.__module__ = module
+        return numba.njit(cache=False)(add)
+
+    kernels = [make("vo.fake_kernels", 1), make("ransac.fake_kernels", 2)]
+    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg: [k(1) for k in kernels] and 0.0)
+    runner._warm_up(None, False)
+    first = capsys.readouterr().err
+    runner._warm_up(None, False)  # compiled now: nothing to say
+    second = capsys.readouterr().err
+    assert first.count("compiling numba kernels") == 1 and first.count("\n") == 1, first
+    assert second == ""

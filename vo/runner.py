@@ -440,20 +440,24 @@ def _why(exc: OSError) -> str:
 
 
 def _warm_up(cfg, progress: bool) -> float:
-    """:func:`vo.pipeline.warm_up`, saying so on the console when it takes long (numba compiling)."""
-    import threading
-
+    """:func:`vo.pipeline.warm_up`, with one line on stderr when a numba kernel of ransac or vo has to compile
+    (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm start).
+    Printed with --quiet too: it is neither the progress bar nor the summary."""
+    from ransac._numba_cache import COLD_COMPILE_S, announce_compiles
     from vo.pipeline import warm_up
 
-    notice = threading.Timer(2.0, lambda: print("compiling the numba kernels (first run only, about 1-2 "
-                                                 "minutes) ...", file=sys.stderr, flush=True))
-    notice.daemon = True
-    if progress:
-        notice.start()
+    def notice():
+        print(f"compiling numba kernels (first run after an install or a source change, ~{COLD_COMPILE_S} s; "
+              "cached afterwards) ...", file=sys.stderr, flush=True)
+
+    listener = announce_compiles(notice, ("ransac", "vo"))
     try:
         return warm_up(cfg)
     finally:
-        notice.cancel()
+        if listener is not None:
+            from numba.core import event
+
+            event.unregister("numba:compile", listener)
 
 
 def resolve_backend(cfg) -> str:
