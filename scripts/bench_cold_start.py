@@ -75,7 +75,7 @@ def child(profile: bool) -> dict:
         event.register("numba:compile", _L())
     import logging
 
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
     t1 = time.perf_counter()
     import ransac
     t_import = time.perf_counter() - t1
