@@ -247,6 +247,15 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
 
 
 @njit(cache=True, nogil=True)
+def _trust_region(rho, radius, nu):
+    """Ceres' Levenberg-Marquardt radius rule for a step whose gain ratio (actual / predicted decrease)
+    is ``rho``: (step accepted, new radius, new nu)."""
+    if rho > 1e-3:
+        return True, radius / max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 2.0
+    return False, radius / nu, 2.0 * nu
+
+
+@njit(cache=True, nogil=True)
 def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, max_iterations,
                  function_tolerance):
     """Adjust ``R`` (C,3,3), ``t`` (C,3) and ``X`` (P,3) in place over the ``active`` observations (camera
@@ -304,24 +313,18 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
             rho = (cost - new) / pred
         else:
             new, rho = cost, -1.0
-        if rho > 1e-3:
+        relinearize, radius, nu = _trust_region(rho, radius, nu)
+        if relinearize:
             for f in range(F):
                 R[f + nfix] = R1[f + nfix]
                 t[f + nfix] = t1[f + nfix]
             X[:, :] = X1
             done = (cost - new) <= function_tolerance * cost
             cost = new
-            radius = radius / max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-            nu = 2.0
-            relinearize = True
             if done:
                 break
-        else:
-            radius = radius / nu
-            nu *= 2.0
-            relinearize = False
-            if radius < 1e-32:
-                break
+        elif radius < 1e-32:
+            break
     return it, cost0, cost
 
 
@@ -424,20 +427,14 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
             rho = (cost - new) / pred
         else:
             new, rho = cost, -1.0
-        if rho > 1e-3:
+        relinearize, radius, nu = _trust_region(rho, radius, nu)
+        if relinearize:
             R[:, :] = R1[0]
             t[:] = t1[0]
             done = (cost - new) <= function_tolerance * cost
             cost = new
-            radius = radius / max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-            nu = 2.0
-            relinearize = True
             if done:
                 break
-        else:
-            radius = radius / nu
-            nu *= 2.0
-            relinearize = False
-            if radius < 1e-32:
-                break
+        elif radius < 1e-32:
+            break
     return it, cost0, cost
