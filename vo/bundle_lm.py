@@ -60,10 +60,10 @@ def _exp_so3(w):
 def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp, W):
     """Weighted normal equations: camera blocks ``U`` (F,6,6) and ``gc`` (F,6), point blocks ``V`` (P,3,3)
     and ``gp`` (P,3), camera-point blocks ``W`` (N,6,3) per observation; gradients are J^T w r."""
-    U[:] = 0.0
-    gc[:] = 0.0
-    V[:] = 0.0
-    gp[:] = 0.0
+    U.fill(0.0)
+    gc.fill(0.0)
+    V.fill(0.0)
+    gp.fill(0.0)
     Jc = np.empty((2, 6))
     Jx = np.empty((2, 3))
     for o in range(cam.size):
@@ -74,7 +74,7 @@ def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp
         y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
         z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
         if z <= 1e-9:
-            W[o] = 0.0
+            W[o].fill(0.0)
             continue
         iz = 1.0 / z
         ru = fx * x * iz + cx - uv[o, 0]
@@ -90,7 +90,7 @@ def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp
                 V[p, i, j] += w * (Jx[0, i] * Jx[0, j] + Jx[1, i] * Jx[1, j])
             gp[p, i] += w * (Jx[0, i] * ru + Jx[1, i] * rv)
         if c < nfix:
-            W[o] = 0.0
+            W[o].fill(0.0)
             continue
         # d X_cam / d(w, dt) = [-[X_cam]x | I]
         Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * y, a0 * z - a2 * x, -a0 * y
@@ -177,12 +177,13 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
     for p in range(P):
         if not free_pt[p]:
             continue
-        Va[:, :] = V[p]
         for i in range(3):
+            for j in range(3):
+                Va[i, j] = V[p, i, j]
             Va[i, i] += lam * min(max(V[p, i, i], 1e-6), 1e32)
-        if not _inv3(Va, Vinv[p]):
-            return np.zeros((F, 6)), np.zeros((P, 3)), 0.0, False
         Vi = Vinv[p]
+        if not _inv3(Va, Vi):
+            return np.zeros((F, 6)), np.zeros((P, 3)), 0.0, False
         for a in range(start[p], start[p + 1]):
             o = order[a]
             if cam[o] < nfix:
@@ -202,9 +203,9 @@ def _step(U, gc, V, gp, W, cam, order, start, free_pt, nfix, lam):
                 fb = cam[o2] - nfix
                 for i in range(6):
                     y0, y1, y2 = Y[o, i, 0], Y[o, i, 1], Y[o, i, 2]
-                    r = 6 * fa + i
+                    row = 6 * fa + i
                     for j in range(6):
-                        S[r, 6 * fb + j] -= y0 * W[o2, j, 0] + y1 * W[o2, j, 1] + y2 * W[o2, j, 2]
+                        S[row, 6 * fb + j] -= y0 * W[o2, j, 0] + y1 * W[o2, j, 1] + y2 * W[o2, j, 2]
     for fa in range(F):  # mirror the off-diagonal blocks
         for fb in range(fa + 1, F):
             for i in range(6):
@@ -268,7 +269,9 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
     for o in range(N):
         if active[o]:
             count[pt[o]] += 1
-    free_pt = count >= 2
+    free_pt = np.empty(P, dtype=np.bool_)
+    for p in range(P):
+        free_pt[p] = count[p] >= 2
     use = np.zeros(N, dtype=np.bool_)
     for o in range(N):
         use[o] = active[o] and free_pt[pt[o]]
@@ -279,7 +282,9 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
     for p in range(P):
         start[p + 1] += start[p]
     order = np.empty(start[P], dtype=np.int64)
-    fill = start[:P].copy()
+    fill = np.empty(P, dtype=np.int64)
+    for p in range(P):
+        fill[p] = start[p]
     for o in range(N):
         if use[o]:
             order[fill[pt[o]]] = o
@@ -315,10 +320,14 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
             new, rho = cost, -1.0
         relinearize, radius, nu = _trust_region(rho, radius, nu)
         if relinearize:
-            for f in range(F):
-                R[f + nfix] = R1[f + nfix]
-                t[f + nfix] = t1[f + nfix]
-            X[:, :] = X1
+            for c in range(nfix, C):
+                for i in range(3):
+                    t[c, i] = t1[c, i]
+                    for j in range(3):
+                        R[c, i, j] = R1[c, i, j]
+            for p in range(P):
+                for i in range(3):
+                    X[p, i] = X1[p, i]
             done = (cost - new) <= function_tolerance * cost
             cost = new
             if done:
@@ -372,7 +381,11 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
     pt = np.arange(n)
     use = np.ones(n, dtype=np.bool_)
     c2 = loss_px * loss_px
-    Rs, ts = R.reshape(1, 3, 3), t.reshape(1, 3)
+    Rs, ts = np.empty((1, 3, 3)), np.empty((1, 3))
+    for i in range(3):
+        ts[0, i] = t[i]
+        for j in range(3):
+            Rs[0, i, j] = R[i, j]
     cost = _cost(Rs, ts, X, cam, pt, uv, use, fx, fy, cx, cy, c2)
     cost0 = cost
     H, g = np.zeros((6, 6)), np.zeros(6)
@@ -385,8 +398,10 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
     while it < max_iterations:
         it += 1
         if relinearize:
-            H[:, :] = 0.0
-            g[:] = 0.0
+            for i in range(6):
+                g[i] = 0.0
+                for j in range(6):
+                    H[i, j] = 0.0
             for o in range(n):
                 Xc0 = R[0, 0] * X[o, 0] + R[0, 1] * X[o, 1] + R[0, 2] * X[o, 2] + t[0]
                 Xc1 = R[1, 0] * X[o, 0] + R[1, 1] * X[o, 1] + R[1, 2] * X[o, 2] + t[1]
@@ -408,8 +423,9 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
                         H[i, j] += w * (Jc[0, i] * Jc[0, j] + Jc[1, i] * Jc[1, j])
                     g[i] += w * (Jc[0, i] * ru + Jc[1, i] * rv)
         lam = 1.0 / radius
-        A[:, :] = H
         for i in range(6):
+            for j in range(6):
+                A[i, j] = H[i, j]
             A[i, i] += lam * min(max(H[i, i], 1e-6), 1e32)
             x[i] = -g[i]
         ok = _cholesky_solve(A, x)
@@ -429,8 +445,10 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
             new, rho = cost, -1.0
         relinearize, radius, nu = _trust_region(rho, radius, nu)
         if relinearize:
-            R[:, :] = R1[0]
-            t[:] = t1[0]
+            for i in range(3):
+                t[i] = t1[0, i]
+                for j in range(3):
+                    R[i, j] = R1[0, i, j]
             done = (cost - new) <= function_tolerance * cost
             cost = new
             if done:
@@ -438,3 +456,17 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
         elif radius < 1e-32:
             break
     return it, cost0, cost
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both solves on a tiny problem, so no frame of a run waits for it."""
+    rng = np.random.default_rng(0)
+    X = np.c_[rng.uniform(-2, 2, 12), rng.uniform(-1, 1, 12), rng.uniform(4, 8, 12)]
+    R = np.repeat(np.eye(3)[None], 3, axis=0)
+    t = np.c_[np.zeros(3), np.zeros(3), -0.3 * np.arange(3)]
+    cam, pt = np.repeat(np.arange(3), 12), np.tile(np.arange(12), 3)
+    Xc = X[pt] + t[cam]
+    uv = 100.0 * Xc[:, :2] / Xc[:, 2:] + 50.0
+    solve_window(R, t, X.copy(), cam, pt, uv, np.ones(cam.size, dtype=np.bool_), 1, 100.0, 100.0, 50.0, 50.0,
+                 1.0, 2, 1e-6)
+    refine_pose(np.eye(3), np.zeros(3), X, uv[:12], 100.0, 100.0, 50.0, 50.0, 1.0, 2, 1e-6)

@@ -277,7 +277,8 @@ def warm_up(cfg: VOConfig) -> float:
     """Run the numba paths once on small synthetic problems (compiles or loads the kernels); seconds taken.
 
     The estimator on a moving and on a purely rotating camera (the rotation fit is a kernel of its own),
-    and the track alignment when the front end uses it, so that no frame of the timed loop compiles.
+    the window backend's solves when it is used, and the track alignment when the front end uses it, so
+    that no frame of the timed loop compiles.
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -296,6 +297,10 @@ def warm_up(cfg: VOConfig) -> float:
                 estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, rng)
             except Exception as exc:  # the real run will report problems frame by frame
                 log.warning("estimator warm-up failed: %s", exc)
+    if resolve_backend(cfg) == "window":  # the window solve and the pose on the map (vo.bundle_lm)
+        from vo.bundle_lm import warm_up as warm_bundle
+
+        warm_bundle()
     if cfg.frontend in ("klt", "auto") and cfg.frontend_options.get("align", True):
         from vo.patch_align import PatchAligner
 
