@@ -148,3 +148,44 @@ def test_a_frame_between_two_keyframes_turns_with_them():
     b.T_world_cam[:3, :3] = Rotation.from_rotvec([0.0, 0.2, 0.0]).as_matrix()
     R = held.pose(mp)[:3, :3]
     assert np.allclose(Rotation.from_matrix(R).as_rotvec(), [0.0, 0.1, 0.0])
+
+
+def _kitti_every(stride: int):
+    """Final frames of the window loop on the real KITTI excerpt at every ``stride``-th frame."""
+    import vo.io
+    from tests.conftest import shared_data
+    from vo.runner import slice_sequence
+
+    seq = slice_sequence(vo.io.open_sequence(shared_data("kitti_excerpt_seq1")), 0, None, stride)
+    gt = np.asarray(seq.gt_poses)
+    v = make_vo(seq.K, seq.image_size, seq.dist, VOConfig(scale="triangulation"), T_world_first=gt[0])
+    out = {}
+    for i in range(len(seq)):
+        r = v.process(i, seq.timestamps[i], seq.load_image(i))
+        out.update({rr.index: rr for rr in v.take_released()})
+        if not r.provisional:
+            out[r.index] = r
+    out.update({rr.index: rr for rr in v.take_released(final=True)})
+    return [out[i] for i in range(len(seq))]
+
+
+def test_a_moving_frame_after_a_lost_map_is_failed_not_parked_on_the_keyframe():
+    """KITTI at every 8th frame (~9.5 m per step) loses the map; the frames that cannot start the next
+    segment moved tens of pixels: they are failed at the constant-velocity guess, none is 'low parallax'
+    at the keyframe's pose (before: 3 such frames, 11.9 m ATE, 1 failure reported)."""
+    res = _kitti_every(8)
+    assert any(r.message.startswith("map lost") for r in res)
+    parked = [r.index for r in res if r.status == "low_parallax" and r.median_flow >= 10.0]
+    assert parked == []
+    failed = [r for r in res if r.status == "failed"]
+    assert failed and all("constant velocity" in r.message for r in failed)
+
+
+def test_a_segment_that_cannot_start_from_its_keyframe_restarts_at_a_newer_frame():
+    """After the map is lost, the keyframe's tracks run out before a first pair comes (KITTI every 8th
+    frame): the segment restarts at the frame where fewer than half are left, and the next frame makes
+    its first pair with it (before: no first pair after frame 16, every later frame waited on it)."""
+    res = _kitti_every(8)
+    k = next(i for i, r in enumerate(res) if "a new keyframe here" in r.message)
+    assert res[k].status == "failed" and res[k + 1].status == "ok" and res[k + 1].keyframe
+    assert "first pair after a break" in res[k + 1].message

@@ -294,6 +294,8 @@ class WindowedVO:
         self._stats(res, est, m)
         why = self._usable(est, m)
         if why is not None:
+            if est.degenerate not in ("no_motion", "pure_rotation") and kf.segment > 0:
+                return self._wait_moving(res, m, why)
             res.status = "low_parallax" if est.degenerate in ("no_motion", "pure_rotation") else "failed"
             res.T_world_cam = kf.T_world_cam.copy()
             res.message = f"{why}, waiting for the first pair"
@@ -305,9 +307,11 @@ class WindowedVO:
         good = (d1 > 0) & (d2 > 0) & np.isfinite(X).all(axis=1)
         good &= parallax_deg(X, est.R, t) >= self.opt.tri_min_parallax_deg
         if good.sum() < self.opt.init_min_points:
+            why = f"{good.sum()} points of >= {self.opt.tri_min_parallax_deg} deg < {self.opt.init_min_points}"
+            if kf.segment > 0:
+                return self._wait_moving(res, m, why)
             res.status, res.T_world_cam = "low_parallax", kf.T_world_cam.copy()
-            res.message = (f"low parallax ({good.sum()} points of >= {self.opt.tri_min_parallax_deg} deg < "
-                           f"{self.opt.init_min_points}), waiting for the first pair")
+            res.message = f"low parallax ({why}), waiting for the first pair"
             self.frontend.skip()
             return res
         s, measured = 1.0, True
@@ -341,7 +345,26 @@ class WindowedVO:
 
         for h in self._held.repose(kf, "matches", pose):
             h.res.message += "; posed on the first pair's map" if kf.segment == 0 else "; posed on the next pair's map"
+            if h.res.status == "failed":  # waited after a lost map (see _wait_moving): measured now
+                h.res.status = "ok"
         self._held.link_next(kf, new)
+        return res
+
+    def _wait_moving(self, res: FrameResult, m: Matches, why: str) -> FrameResult:
+        """A frame after the map was lost (segment > 0) that cannot be the next first pair although the
+        camera moves (flow beyond ``init_flow_px``, a two-view pose that is not "no motion"): it is not at
+        the keyframe, so it is *failed* at the constant-velocity guess, not a silent stationary pose;
+        its matches wait to pose it on the next pair's map (then it is "ok"). Once fewer than half the
+        keyframe's tracks are left, no pair will come from it: the segment restarts at this frame."""
+        if len(m) < 0.5 * self._kf_features:
+            self._held.forget_matches()  # frames that waited on the keyframe keep their guesses
+            return self._degrade(res, f"map lost, no first pair from frame {self.map.last.frame} ({why}; {len(m)} "
+                                      f"of {self._kf_features} tracks left): constant velocity, a new keyframe here")
+        res.status, res.T_world_cam = "failed", self._T_prev @ self._velocity
+        res.scale = self._last_baseline
+        res.message = f"map lost, no first pair yet ({why}): constant velocity, waiting for the next pair"
+        self._wait_for_map = m
+        self.frontend.skip()
         return res
 
     # -- tracking on the map -------------------------------------------------------------------------
