@@ -4,7 +4,9 @@
 Per sequence and ``--stride`` (every N-th frame): the OpenCV-only pipeline (today's KLT front end,
 cv2.findEssentialMat + cv2.recoverPose, gt scale, as scripts/bench_vo.py runs it), then each ``--frontends``
 entry with gt scale and with triangulation scale (the window backend). Columns: ATE rmse after Sim(3) (m),
-failed frames, fps end to end (frame loop; best of ``--repeat`` interleaved runs).
+failed frames, fps end to end (frame loop; best of ``--repeat`` interleaved runs), cpu_ms: process CPU time
+per frame of the whole run (all threads, incl. start-up and evaluation; least of the repeats), steadier than fps
+on a shared machine (30 fps on one core needs <= 33.3).
 
 With stride 1 in the list also each front end alone (track, accept every 3rd image; images decoded
 beforehand): CPU ms per frame, least of 2 x ``--repeat`` + 1 interleaved passes, and the share of the
@@ -42,11 +44,13 @@ def run_one(seq, frontend: str, scale: str, estimator: str, stride: int, seed: i
     from vo.runner import run_sequence
 
     cfg = VOConfig(frontend=frontend, scale=scale, estimator=estimator, seed=seed)
+    c0 = time.process_time()
     with tempfile.TemporaryDirectory(prefix="bench_fe_") as tmp:
         s = run_sequence(seq, cfg, Path(tmp), rerun=False, progress=False, write_plot=False, stride=stride)
     m = s.metrics
     ate = ((m.get("evaluation") or {}).get("ate") or {}).get("rmse")
-    return {"ate": ate, "frames": m["frames"], "failed": m["counts"]["failed"], "fps": [m["fps"]]}
+    cpu = 1e3 * (time.process_time() - c0) / max(m["frames"], 1)
+    return {"ate": ate, "frames": m["frames"], "failed": m["counts"]["failed"], "fps": [m["fps"]], "cpu_ms": [cpu]}
 
 
 def frontend_ms(seq, fronts, repeat: int) -> dict:
@@ -111,6 +115,7 @@ def main(argv=None) -> int:
                     r = run_one(seq, f, sc, est, stride, args.seed)
                     if (est, f, sc) in got:
                         got[(est, f, sc)]["fps"] += r["fps"]
+                        got[(est, f, sc)]["cpu_ms"] += r["cpu_ms"]
                     else:
                         got[(est, f, sc)] = r
                     print(f"  {name} /{stride} {est} {f} {sc}: ATE {fmt(r['ate'])} fps {r['fps'][0]:.1f} "
@@ -120,12 +125,12 @@ def main(argv=None) -> int:
                              "pipeline": est, "frontend": f, "scale": sc, **r})
 
     hdr = f"{'sequence':9s} {'stride':>6s} {'pipeline':8s} {'frontend':9s} {'scale':13s} {'frames':>6s} " \
-          f"{'ATE[m]':>8s} {'failed':>6s} {'fps':>6s}"
+          f"{'ATE[m]':>8s} {'failed':>6s} {'fps':>6s} {'cpu_ms':>6s}"
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
         print(f"{r['sequence']:9s} {r['stride']:6d} {r['pipeline']:8s} {r['frontend']:9s} {r['scale']:13s} "
-              f"{r['frames']:6d} {fmt(r['ate']):>8s} {r['failed']:6d} {max(r['fps']):6.1f}")
+              f"{r['frames']:6d} {fmt(r['ate']):>8s} {r['failed']:6d} {max(r['fps']):6.1f} {min(r['cpu_ms']):6.1f}")
     print()
     for name, (ms, share) in fe_ms.items():
         print(f"front end alone, {name if 'stride' in name else name + ' stride 1'}, CPU ms per frame (least of "
@@ -161,7 +166,8 @@ def main(argv=None) -> int:
             q = max(dt["fps"]) / max(k_t["fps"])
             fast = q >= 0.95 and max(dt["fps"]) >= 30
             ok &= fast
-            parts.append(f"fps {max(dt['fps']):.1f} vs klt {max(k_t['fps']):.1f}: ratio {q:.2f} (>= 0.95, >= 30 fps)")
+            parts.append(f"fps {max(dt['fps']):.1f} vs klt {max(k_t['fps']):.1f}: ratio {q:.2f} (>= 0.95, >= 30 fps); "
+                         f"CPU ms/frame {min(dt['cpu_ms']):.1f} vs klt {min(k_t['cpu_ms']):.1f}")
         print(f"  {key[0]} stride {key[1]}: {'ok    ' if ok else 'MISSED'} " + "; ".join(parts))
     return 0
 
