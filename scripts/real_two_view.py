@@ -1,14 +1,15 @@
 #!/usr/bin/env python
 """Real-data two-view report: our estimators vs OpenCV / PoseLib / pycolmap on identical inputs.
 
-1. strecha_herzjesu_P8: pairs 0-1 .. 6-7, 2-4, 0-2; SIFT (nfeatures 3000, ratio 0.8) on quarter-resolution
-   images, K scaled as in tests/test_two_view_real.py.  Methods: ours ``estimate_relative_pose(seed=0,
+1. strecha_herzjesu_P8: all 28 pairs (``--pairs short``: 0-1 .. 6-7, 2-4, 0-2) at each ``--scales`` image
+   scale (default quarter and half resolution); SIFT (nfeatures 3000, ratio 0.8) on the resized images, K
+   scaled as in tests/test_two_view_real.py.  Methods: ours ``estimate_relative_pose(seed=0,
    scores=-ratio)``; cv2 ``findEssentialMat`` (RANSAC, USAC_MAGSAC; 1 px, prob 0.999, setRNGSeed(0)) +
    ``recoverPose``; PoseLib and pycolmap (1 px) where importable.  Per pair: rotation error and
    translation-direction error (deg) vs the ground-truth cameras (GT rotations projected onto SO(3), angle by
    atan2, see rot_err), inliers (ours: num_inliers; cv2: the
    recoverPose count, i.e. E inliers in front of both cameras; PoseLib / pycolmap: their inlier masks), ms.
-   A failed estimate counts as 180 deg.  Then the median per method.
+   A failed estimate counts as 180 deg.  Then the median per method and scale.
 2. adelaidermf_F_labelled: 10 scenes; ours ``find_fundamental(solver="7pt" / "8pt", threshold=1.0, seed=0)``
    and cv2 ``findFundamentalMat`` (USAC_MAGSAC, FM_RANSAC; 1 px, 0.999): precision / recall of the inlier
    mask vs the labels (label >= 1 inlier), ms.  Then the mean per method.
@@ -16,7 +17,8 @@
 Single-threaded (cv2.setNumThreads(1), BLAS/numba threads 1); every method is warmed up once (numba
 compilation) before timing; ms = median wall time of --repeat calls (the results are seeded, so identical).
 
-    .venv/bin/python scripts/real_two_view.py [--repeat 3] [--json real_two_view.json]
+    .venv/bin/python scripts/real_two_view.py [--repeat 3] [--scales 0.25 0.5] [--pairs all|short]
+        [--no-adelaide] [--json real_two_view.json]
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
+import itertools  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -41,17 +44,19 @@ from scripts.bench_two_view import versions  # noqa: E402
 from tests.conftest import SHARED_DATA  # noqa: E402
 from tests.test_two_view_real import ADELAIDE, SCALE, _camera, _dir_err, _matches  # noqa: E402
 
-PAIRS = [(i, i + 1) for i in range(7)] + [(2, 4), (0, 2)]
+SHORT_PAIRS = [(i, i + 1) for i in range(7)] + [(2, 4), (0, 2)]
+ALL_PAIRS = list(itertools.combinations(range(8), 2))
+PAIRS = SHORT_PAIRS
 THRESHOLD, CONF = 1.0, 0.999
 
 
-def scaled_K(K):
-    """K for the cv2.resize(fx=fy=SCALE) image (pixel-centre convention, as in the test)."""
+def scaled_K(K, scale=SCALE):
+    """K for the cv2.resize(fx=fy=scale) image (pixel-centre convention, as in the test)."""
     Ks = K.copy()
-    Ks[0, 0] *= SCALE
-    Ks[1, 1] *= SCALE
-    Ks[0, 2] = (K[0, 2] + 0.5) * SCALE - 0.5
-    Ks[1, 2] = (K[1, 2] + 0.5) * SCALE - 0.5
+    Ks[0, 0] *= scale
+    Ks[1, 1] *= scale
+    Ks[0, 2] = (K[0, 2] + 0.5) * scale - 0.5
+    Ks[1, 2] = (K[1, 2] + 0.5) * scale - 0.5
     return Ks
 
 
@@ -78,7 +83,10 @@ def _ours_E(p1, p2, K, ratio, wh):
 def _cv2_E(method):
     def run(p1, p2, K, ratio, wh):
         cv2.setRNGSeed(0)
-        E, mask = cv2.findEssentialMat(p1, p2, K, method=method, prob=CONF, threshold=THRESHOLD)
+        try:  # a few wide-baseline pairs (0-7: 67 matches) make OpenCV's five-point polynomial solver assert
+            E, mask = cv2.findEssentialMat(p1, p2, K, method=method, prob=CONF, threshold=THRESHOLD)
+        except cv2.error:
+            return None
         if E is None or E.shape[0] < 3:
             return None
         n, R, t, _ = cv2.recoverPose(E[:3], p1, p2, K, mask=mask.copy())
@@ -156,22 +164,22 @@ def timed(fn, args, repeat):
 
 
 # ----------------------------------------------------------------------------------------------- runs
-def run_herzjesu(repeat):
+def run_herzjesu(repeat, scale=SCALE, pairs=PAIRS, warm=True):
     root = SHARED_DATA / "strecha_herzjesu_P8"
     sift = cv2.SIFT_create(nfeatures=3000)
     feats, wh = {}, None
-    for i in sorted({k for p in PAIRS for k in p}):
+    for i in sorted({k for p in pairs for k in p}):
         im = cv2.imread(str(root / "images" / f"{i:04d}.jpg"), cv2.IMREAD_GRAYSCALE)
-        im = cv2.resize(im, None, fx=SCALE, fy=SCALE, interpolation=cv2.INTER_AREA)
+        im = cv2.resize(im, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
         wh = (im.shape[1], im.shape[0])
         feats[i] = sift.detectAndCompute(im, None)
     methods = e_methods()
-    rows, warm = [], True
-    for i, j in PAIRS:
+    rows = []
+    for i, j in pairs:
         p1, p2, ratio = _matches(feats, i, j)
         K, Ri, Ci = _camera(root, i)
         _, Rj, Cj = _camera(root, j)
-        Ks = scaled_K(K)
+        Ks = scaled_K(K, scale)
         Ri, Rj = _nearest_rotation(Ri), _nearest_rotation(Rj)
         R_gt, t_gt = Rj.T @ Ri, Rj.T @ (Ci - Cj)
         for name, fn in methods.items():
@@ -179,7 +187,7 @@ def run_herzjesu(repeat):
                 fn(p1, p2, Ks, ratio, wh)  # numba compilation / first-call costs, not timed
             out, ms = timed(fn, (p1, p2, Ks, ratio, wh), repeat)
             R, t, n = out if out is not None else (None, None, 0)
-            rows.append({"pair": f"{i}-{j}", "matches": len(p1), "method": name,
+            rows.append({"scale": scale, "pair": f"{i}-{j}", "matches": len(p1), "method": name,
                          "rot_deg": rot_err(R, R_gt) if R is not None else 180.0,
                          "t_deg": _dir_err(np.asarray(t, float).ravel(), t_gt) if R is not None else 180.0,
                          "inliers": n, "ms": ms, "success": out is not None})
@@ -252,26 +260,44 @@ def print_adelaide(rows, summary):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="timed calls per method and input (median ms)")
+    ap.add_argument("--scales", type=float, nargs="+", default=[0.25, 0.5],
+                    help="Herz-Jesu image scales (default 0.25 0.5)")
+    ap.add_argument("--pairs", choices=["all", "short"], default="all",
+                    help="Herz-Jesu pairs: all 28 (default) or the 9 short ones (consecutive, 2-4, 0-2)")
+    ap.add_argument("--no-adelaide", action="store_true", help="skip the fundamental-matrix part")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     vers = versions()
+    pairs = ALL_PAIRS if args.pairs == "all" else SHORT_PAIRS
     print("# versions: " + ", ".join(f"{k}={v}" for k, v in vers.items()))
     print(f"# single-threaded; threshold {THRESHOLD} px, confidence {CONF}; ms = median of {args.repeat} calls "
           "after one warm-up call (includes recoverPose / refinement)")
     t0 = time.perf_counter()
-    print("\n## strecha_herzjesu_P8: relative pose vs ground truth (quarter resolution, SIFT)\n")
-    hz_rows, hz_sum = run_herzjesu(args.repeat)
-    print_herzjesu(hz_rows, hz_sum)
-    print("\n## adelaidermf_F_labelled: fundamental-matrix inliers vs labels (label >= 1 = inlier)\n")
-    ad_rows, ad_sum = run_adelaide(args.repeat)
-    print_adelaide(ad_rows, ad_sum)
+    hz = {}
+    for k, scale in enumerate(args.scales):
+        print(f"\n## strecha_herzjesu_P8: relative pose vs ground truth (scale {scale:g}, SIFT, "
+              f"{len(pairs)} pairs)\n")
+        hz_rows, hz_sum = run_herzjesu(args.repeat, scale, pairs, warm=k == 0)
+        print_herzjesu(hz_rows, hz_sum)
+        hz[str(scale)] = {"rows": hz_rows, "median": hz_sum}
+    print("\n## strecha_herzjesu_P8 medians (R err / t dir err, deg)\n")
+    methods = list(next(iter(hz.values()))["median"]) if hz else []
+    print("| method | " + " | ".join(f"scale {s}" for s in hz) + " |")
+    print("| --- | " + " | ".join("---:" for _ in hz) + " |")
+    for m in methods:
+        print(f"| {m} | " + " | ".join(f"{v['median'][m]['rot_deg']:.4f} / {v['median'][m]['t_deg']:.4f}"
+                                       for v in hz.values()) + " |")
+    out = {"versions": vers, "threshold": THRESHOLD, "confidence": CONF, "repeat": args.repeat,
+           "pairs": args.pairs, "herzjesu": hz}
+    if not args.no_adelaide:
+        print("\n## adelaidermf_F_labelled: fundamental-matrix inliers vs labels (label >= 1 = inlier)\n")
+        ad_rows, ad_sum = run_adelaide(args.repeat)
+        print_adelaide(ad_rows, ad_sum)
+        out["adelaide"] = {"rows": ad_rows, "mean": ad_sum}
     print(f"\n# total {time.perf_counter() - t0:.1f} s")
     if args.json:
-        args.json.write_text(json.dumps({"versions": vers, "threshold": THRESHOLD, "confidence": CONF,
-                                         "repeat": args.repeat,
-                                         "herzjesu": {"rows": hz_rows, "median": hz_sum},
-                                         "adelaide": {"rows": ad_rows, "mean": ad_sum}}, indent=1))
+        args.json.write_text(json.dumps(out, indent=1))
     return 0
 
 
