@@ -390,11 +390,14 @@ def sampson_terms(E, u1, v1, u2, v2):
 
 
 @nb.njit(cache=True, nogil=True)
-def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0):
+def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0, s2=0.0):
     """MSAC cost with cheirality of the pose (R, t): sum over points of r^2 for Sampson inliers (r < thr,
     E = [t]x R) that triangulate in front of both cameras, thr^2 for every other point. Parallel rays, and
     rays whose parallax (sin of the angle between them) is below ``min_parallax`` (their depth sign is
-    noise), count as in front. Returns (cost, in_front_inlier (N,) bool). Compiled; inputs contiguous."""
+    noise), count as in front. With ``s2`` > 0 the per-point cost is the Cauchy loss s2 log(1 + r^2 / s2)
+    instead of r^2 (and s2 log(1 + thr^2 / s2) for the others): the truncated robust cost that the
+    refinement at loss scale sqrt(s2) lowers. Returns (cost, in_front_inlier (N,) bool). Compiled; inputs
+    contiguous."""
     n = x1n.shape[0]
     E = np.empty((3, 3))
     for j in range(3):
@@ -405,6 +408,8 @@ def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0):
     for k in range(3):
         c[k] = -(R[0, k] * t[0] + R[1, k] * t[1] + R[2, k] * t[2])
     t2 = thr * thr
+    cauchy = s2 > 0.0
+    out = s2 * np.log1p(t2 / s2) if cauchy else t2
     use = np.zeros(n, dtype=np.bool_)
     cost = 0.0
     for i in range(n):
@@ -412,15 +417,15 @@ def front_inlier_cost(R, t, x1n, x2n, thr, min_parallax=0.0):
         e, den = sampson_terms(E, u1, v1, u2, v2)
         r2 = e * e / den if den > 0.0 else np.inf
         if not r2 < t2:
-            cost += t2
+            cost += out
             continue
         X0, X1, X2, ok = _midpoint(R, t, c, u1, v1, u2, v2)
         if ok and not (X2 > 0.0 and R[2, 0] * X0 + R[2, 1] * X1 + R[2, 2] * X2 + t[2] > 0.0):
             if min_parallax <= 0.0 or _parallax_sin2(R, u1, v1, u2, v2) >= min_parallax * min_parallax:
-                cost += t2
+                cost += out
                 continue
         use[i] = True
-        cost += r2
+        cost += s2 * np.log1p(r2 / s2) if cauchy else r2
     return cost, use
 
 

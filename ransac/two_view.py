@@ -22,8 +22,10 @@ minimal solver, fused Sampson scoring, a pretest on min(100, N//4) rows for N >=
 by LM on the Sampson error; with ``refine`` LO only below 40% inliers); (3) with ``refine=True``: the cheirality-correct
 decomposition of E, then robust LM on the Sampson inliers (within 2x the threshold when RANSAC found >= 40%
 inliers) that lie in front of both cameras (re-selected each round), and a local search (minimal samples of
-the inliers, best candidates polished) below 35% inliers or when the inliers' parallax is small; the cost
-compared is MSAC with an inlier behind a camera counted as an outlier, never worse than the RANSAC model's;
+the inliers, best candidates polished) below 35% inliers, below 80 inliers or when the inliers' parallax is
+small; the cost compared is MSAC with an inlier behind a camera counted as an outlier, never worse than the
+RANSAC model's; then, where the inliers' measured noise is well below the threshold, the same refinement at
+a loss scale of twice that noise (a truncated Cauchy cost compared);
 (4) degeneracy: a rotation-only model and a homography fitted to the inliers (pure rotation -> R from the
 rotation, t = 0; planar -> reported, the E pose kept), each after a cheap pre-check; (5) cheirality (the
 decomposition of E with most inliers in front of both cameras; voted on <= 256 random inliers) and
@@ -73,6 +75,18 @@ class RelativePoseOptions:
     #: robust loss of the final refinement and its iterations
     refine_loss: str = "cauchy"
     refine_iterations: int = 10
+    #: after the refinement at scale = threshold (and the local search), a second one at the measured noise:
+    #: loss scale s = this x sigma, sigma = 1.4826 x the median |Sampson residual| of the inliers in front
+    #: (re-measured each round; rounds kept only when they lower the truncated Cauchy cost at s, see
+    #: _polish_noise). Real matches are far tighter than a 1 px threshold assumes (Herz-Jesu SIFT: sigma
+    #: 0.1-0.3 px) with a sparse tail to the threshold that the scale-threshold Cauchy weighs almost fully;
+    #: measured on scripts/real_two_view.py (28 pairs, seeds 0-2) median rotation / direction error at
+    #: quarter scale 0.121-0.163 / 0.178-0.202 -> 0.092 / 0.142 deg (with search_few_inliers), half scale
+    #: 0.062-0.070 / 0.122-0.134 -> 0.043 / 0.114-0.119. None: off
+    refine_scale_sigmas: float | None = 2.0
+    #: ... and only where s is below this multiple of the threshold (at sigma = threshold / 2, the synthetic
+    #: benchmark's noise, s is the threshold already and this stage would only cost time)
+    refine_scale_max: float = 0.75
     #: rounds of the final cheirality-filtered refinement (rows re-selected each round, see _polish_front)
     front_rounds: int = 4
     #: ... and it stops once a round lowers that cost by less than this fraction
@@ -96,6 +110,11 @@ class RelativePoseOptions:
     #: is below this multiple of the threshold (normalised units)
     search_low_parallax: float = 6.0
     search_low_parallax_tier: tuple = (100, 2)
+    #: ... and (samples, rounds) = the last two when the polished pose has fewer inliers than the first (and no
+    #: tier above applies): with so few points an all-inlier sample can still lead to a wrong basin; measured on
+    #: Herz-Jesu pair 2-7 at quarter scale (67 inliers of 124): 2.45 deg -> 0.09 deg rotation (PoseLib 0.09).
+    #: Below the ~95 inliers of bench_two_view's N = 200, 50% outliers cell, where it would cost ~1.5 ms
+    search_few_inliers: tuple | None = (80, 80, 1)
     search_polish: int = 2
     search_band: float = 4.0
     search_sample_band: float = 1.0
@@ -399,15 +418,67 @@ def _homography_support(p1, p2, thr_px, rng, n_samples=32, min_fraction=0.0):
         return np.zeros(n, dtype=bool)
 
 
-def _front_cost(R, t, x1n, x2n, thr, min_parallax=DEFAULT_RELATIVE_POSE_OPTIONS.front_min_parallax):
+def _front_cost(R, t, x1n, x2n, thr, min_parallax=DEFAULT_RELATIVE_POSE_OPTIONS.front_min_parallax, scale=0.0):
     """(cost, rows) of the pose (R, t) with cheirality: MSAC sum(min(r^2, thr^2)) where a Sampson inlier
-    triangulated behind either camera counts as an outlier (thr^2); rows = the inliers in front."""
+    triangulated behind either camera counts as an outlier (thr^2); rows = the inliers in front. With
+    ``scale`` > 0 the truncated Cauchy cost of that scale instead (ransac.geometry.front_inlier_cost)."""
     from ransac.geometry import front_inlier_cost
 
     cost, use = front_inlier_cost(np.ascontiguousarray(R, dtype=np.float64),
                                   np.ascontiguousarray(t, dtype=np.float64), x1n, x2n, float(thr),
-                                  min_parallax * float(thr))
+                                  min_parallax * float(thr), float(scale) ** 2)
     return float(cost), np.flatnonzero(use)
+
+
+def _noise_sigma(R, t, x1n, x2n, thr, o=DEFAULT_RELATIVE_POSE_OPTIONS) -> float:
+    """Robust noise level (normalised units) of the pose (R, t): 1.4826 x the median |Sampson residual| of
+    its inliers (within ``thr``) in front of both cameras; 0 with fewer than 5 of them."""
+    from ransac.refine_pose import sampson_residuals
+
+    _, use = _front_cost(R, t, x1n, x2n, thr, o.front_min_parallax)
+    if len(use) < 5:
+        return 0.0
+    h1 = np.column_stack([x1n[use], np.ones(len(use))])
+    h2 = np.column_stack([x2n[use], np.ones(len(use))])
+    return 1.4826 * float(np.median(np.abs(sampson_residuals(skew(t) @ R, h1, h2))))
+
+
+def _polish_noise(R, t, x1n, x2n, thr, band=1.0, o=DEFAULT_RELATIVE_POSE_OPTIONS):
+    """With ``o.refine_scale_sigmas`` = k: the refinement of :func:`_polish_front` again, at the loss scale
+    s = min(thr, k sigma) of the measured noise (:func:`_noise_sigma`, re-measured each round) instead of the
+    threshold, each round kept only when it lowers the truncated Cauchy cost at s (:func:`_front_cost` with
+    ``scale``); nothing where s >= ``o.refine_scale_max`` x thr. Returns (R, t, info)."""
+    from ransac.refine_pose import refine_relative_pose
+
+    k = o.refine_scale_sigmas
+    info = {}
+    if k is None:
+        return R, t, info
+    rows_thr = band * thr
+    for i in range(o.front_rounds):
+        sigma = _noise_sigma(R, t, x1n, x2n, thr, o)
+        if sigma <= 0.0:
+            break
+        s = min(thr, k * sigma)
+        info.setdefault("noise_sigma_first", sigma)
+        info["noise_scale"] = s
+        if s >= o.refine_scale_max * thr:
+            break
+        cost, use = _front_cost(R, t, x1n, x2n, rows_thr, o.front_min_parallax, s)
+        if len(use) < 5:
+            break
+        rr = refine_relative_pose(R, t, x1n[use], x2n[use], scale=s, loss=o.refine_loss,
+                                  max_iterations=o.refine_iterations)
+        if not rr.improved:
+            break
+        c, _ = _front_cost(rr.R, rr.t, x1n, x2n, rows_thr, o.front_min_parallax, s)
+        if c >= cost:
+            break
+        R, t = rr.R, rr.t
+        info["noise_rounds"] = i + 1
+        if cost - c <= o.front_min_gain * cost:
+            break
+    return R, t, info
 
 
 def _polish_front(R, t, x1n, x2n, thr, band=1.0, o=DEFAULT_RELATIVE_POSE_OPTIONS):
@@ -468,8 +539,11 @@ def _local_search(model, data, x1n, x2n, R, t, cost, thr, rng, band=1.0, tier=No
 
     improved_rounds = 0
     # low inlier ratios: RANSAC saw few all-inlier samples, so the search draws more
-    ratio = _sampson_inliers(skew(t) @ R, x1n, x2n, thr).mean()
+    inl = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
+    ratio = inl.mean()
     tiers = [tr for tr in o.search_tiers if ratio < tr[0]] if tier is None else [(1.0,) + tuple(tier)]
+    if not tiers and o.search_few_inliers is not None and inl.sum() < o.search_few_inliers[0]:
+        tiers = [(1.0,) + tuple(o.search_few_inliers[1:])]
     if not tiers:
         return cost, R, t, 0
     _, n_samples, rounds = tiers[0]
@@ -675,7 +749,8 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     pts1, pts2 (N, 2) pixels; K1, K2 3x3 intrinsics (K2 defaults to K1). Keyword options: ``threshold``
     pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping rule (the engine's);
     ``solver`` "5pt" | "8pt"; ``scores`` (N,) match qualities, higher is better, switch to PROSAC;
-    ``refine`` runs a robust (Cauchy, scale = threshold) Levenberg-Marquardt refinement of (R, t) on the
+    ``refine`` runs a robust (Cauchy, scale = threshold, then twice the measured noise where that is
+    smaller: ``RelativePoseOptions.refine_scale_sigmas``) Levenberg-Marquardt refinement of (R, t) on the
     inliers; ``planar_check=False`` skips the homography test (``degenerate`` is then never "planar",
     ``homography_ratio`` only reflects the rotation test); ``seed`` makes the run reproducible.
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
@@ -756,12 +831,13 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
         low = _median_parallax(R, x1n, x2n, _vote_rows(inl, rng, o.cheirality_rows)) < o.search_low_parallax * thr
         cost, R, t, rounds = _local_search(EssentialModel(solver), data, x1n, x2n, R, t, cost1, thr, rng, band,
                                            tier=o.search_low_parallax_tier if low else None, o=o)
+        R, t, noise = _polish_noise(R, t, x1n, x2n, thr, band, o)
         new = _sampson_inliers(skew(t) @ R, x1n, x2n, thr)
         if new.sum() >= need:
             inl = new
         chosen = (R, t)
         info["refine"] = {"front_cost_ransac": cost0, "front_cost_polished": cost1, "front_cost_final": cost,
-                          "search_rounds_improved": rounds}
+                          "search_rounds_improved": rounds, **noise}
         info["refine_time_s"] = time.perf_counter() - t_ref
         E = skew(t) @ R
         E = E / np.linalg.norm(E)

@@ -107,6 +107,12 @@ def test_front_inlier_cost_matches_sampson_and_triangulation(seed, motion, flip)
     # below min_parallax (sin of the ray angle) the depth sign does not count: every Sampson inlier is kept
     _, kept = front_inlier_cost(R, t, np.ascontiguousarray(x1), np.ascontiguousarray(x2), thr, 2.0)
     assert np.array_equal(kept, r < thr)
+    # with s2 > 0: the truncated Cauchy cost s2 log(1 + r^2 / s2) of the same rows (s2 log(1 + thr^2 / s2) others)
+    s2 = (0.3 * thr) ** 2
+    cc, use_c = front_inlier_cost(R, t, np.ascontiguousarray(x1), np.ascontiguousarray(x2), thr, 0.0, s2)
+    assert np.array_equal(use_c, front)
+    expect_c = s2 * np.log1p(np.square(r[front]) / s2).sum() + (~front).sum() * s2 * np.log1p(thr ** 2 / s2)
+    assert abs(cc - expect_c) <= 1e-12 * expect_c
 
 
 def test_choose_pose_ignores_far_points_in_the_vote():

@@ -116,3 +116,67 @@ def test_bad_loss_name_raises():
     R, t, x1, x2 = scene(4, n=20)
     with pytest.raises(ValueError, match="loss"):
         refine_relative_pose(R, t, x1, x2, scale=1e-3, loss="tukey")
+
+
+# ---------------------------------------------------------------- estimate_relative_pose's noise-scaled stage
+def _heavy_tailed_pair(seed, n=400, sigma_px=0.15, tail=0.15, tail_px=0.6, outliers=0.2, f=800.0):
+    """Pixels of a random-motion pair: most points localised to sigma_px, a share ``tail`` Laplace(tail_px)
+    (real matches: tight, with a sparse tail towards a 1 px threshold), ``outliers`` uniform in image 2."""
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(-6, 6, (n, 2)), rng.uniform(4, 30, n)])
+    axis = rng.normal(size=3)
+    R = so3_exp(axis / np.linalg.norm(axis) * np.radians(rng.uniform(3, 10)))
+    C = rng.normal(size=3)
+    t = -R @ (C / np.linalg.norm(C))
+    X2 = X @ R.T + t
+    c = np.array([320.0, 240.0])
+    p1, p2 = X[:, :2] / X[:, 2:] * f + c, X2[:, :2] / X2[:, 2:] * f + c
+    noise = rng.normal(0, sigma_px, (n, 2, 2))
+    heavy = rng.random(n) < tail
+    noise[heavy] = rng.laplace(0, tail_px, (int(heavy.sum()), 2, 2))
+    p1, p2 = p1 + noise[:, 0], p2 + noise[:, 1]
+    bad = rng.choice(n, int(outliers * n), replace=False)
+    p2[bad] = rng.uniform([0, 0], [640, 480], (len(bad), 2))
+    K = np.array([[f, 0, c[0]], [0, f, c[1]], [0, 0, 1.0]])
+    return p1, p2, K, R, t
+
+
+def _pose_errors(r, R, t):
+    return angle(r.R, R), np.degrees(np.arccos(np.clip(r.t @ t, -1, 1)))
+
+
+def test_noise_scaled_refinement_beats_the_threshold_scaled_one_under_heavy_tailed_noise():
+    import dataclasses
+
+    from ransac import estimate_relative_pose
+    from ransac.two_view import DEFAULT_RELATIVE_POSE_OPTIONS
+
+    off = dataclasses.replace(DEFAULT_RELATIVE_POSE_OPTIONS, refine_scale_sigmas=None)
+    new, old = [], []
+    for seed in range(12):
+        p1, p2, K, R, t = _heavy_tailed_pair(seed)
+        new.append(_pose_errors(estimate_relative_pose(p1, p2, K, seed=0), R, t))
+        old.append(_pose_errors(estimate_relative_pose(p1, p2, K, seed=0, options=off), R, t))
+    new, old = np.array(new), np.array(old)
+    # measured here (20 seeds): median rotation 0.0068 -> 0.0047 deg, direction 0.041 -> 0.035; better on 80% / 70%
+    assert np.median(new[:, 0]) < np.median(old[:, 0])
+    assert np.median(new[:, 1]) < np.median(old[:, 1])
+    assert (new[:, 0] < old[:, 0]).mean() >= 0.6
+
+
+def test_noise_scaled_refinement_is_a_no_op_at_the_noise_the_threshold_assumes():
+    """sigma = threshold / 2 (bench_two_view's noise): the measured scale 2 sigma is the threshold, the stage
+    is skipped (refine_scale_max) and the pose is the one without it, bit for bit."""
+    import dataclasses
+
+    from ransac import estimate_relative_pose
+    from ransac.two_view import DEFAULT_RELATIVE_POSE_OPTIONS
+
+    off = dataclasses.replace(DEFAULT_RELATIVE_POSE_OPTIONS, refine_scale_sigmas=None)
+    for seed in range(4):
+        p1, p2, K, _, _ = _heavy_tailed_pair(seed, sigma_px=0.5, tail=0.0)
+        a = estimate_relative_pose(p1, p2, K, seed=0)
+        b = estimate_relative_pose(p1, p2, K, seed=0, options=off)
+        assert a.info["refine"]["noise_scale"] >= 0.75 * a.info["threshold_normalised"]
+        assert "noise_rounds" not in a.info["refine"]
+        assert np.array_equal(a.R, b.R) and np.array_equal(a.t, b.t)
