@@ -72,20 +72,15 @@ class BundleReport:
     message: str = ""
 
 
-def _T_cam_world(T_world_cam: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = T_world_cam[:3, :3].T
-    T[:3, 3] = -T_world_cam[:3, :3].T @ T_world_cam[:3, 3]
-    return T
-
-
 def _errors(K, T_world_cam, X, ki, uv) -> tuple[np.ndarray, np.ndarray]:
     """(pixel error, depth) of observations ``uv`` of points ``X`` (rows match) by keyframes ``ki``."""
-    Tcw = np.stack([_T_cam_world(T) for T in T_world_cam]) if len(T_world_cam) else np.zeros((0, 4, 4))
-    Xc = np.einsum("nij,nj->ni", Tcw[ki, :3, :3], X) + Tcw[ki, :3, 3]
-    z = Xc[:, 2]
-    px = Xc[:, :2] / np.where(np.abs(z) > 1e-12, z, 1e-12)[:, None] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
-    return np.linalg.norm(px - uv, axis=1), z
+    from vo.bundle_lm import reprojection
+
+    T = np.asarray(T_world_cam, dtype=np.float64).reshape(-1, 4, 4)
+    R = np.ascontiguousarray(np.transpose(T[:, :3, :3], (0, 2, 1)))  # cam_from_world
+    t = -np.einsum("nij,nj->ni", R, T[:, :3, 3])
+    return reprojection(R, t, np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(ki, dtype=np.int64),
+                        np.ascontiguousarray(uv, dtype=np.float64), K[0, 0], K[1, 1], K[0, 2], K[1, 2])
 
 
 def reprojection_errors(K, kfs: list[Keyframe], mp: Map, ki, fi, pi) -> tuple[np.ndarray, np.ndarray]:

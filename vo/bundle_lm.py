@@ -337,6 +337,25 @@ def solve_window(R, t, X, cam, pt, uv, active, nfix, fx, fy, cx, cy, loss_px, ma
     return it, cost0, cost
 
 
+@njit(cache=True, nogil=True)
+def reprojection(R, t, X, cam, uv, fx, fy, cx, cy):
+    """(pixel error, depth) of observation ``o``: point ``X[o]`` seen by camera ``cam[o]`` at ``uv[o]``
+    (rows match; error inf where the depth is not positive)."""
+    n = cam.size
+    err, z = np.empty(n), np.empty(n)
+    for o in range(n):
+        c = cam[o]
+        x = R[c, 0, 0] * X[o, 0] + R[c, 0, 1] * X[o, 1] + R[c, 0, 2] * X[o, 2] + t[c, 0]
+        y = R[c, 1, 0] * X[o, 0] + R[c, 1, 1] * X[o, 1] + R[c, 1, 2] * X[o, 2] + t[c, 1]
+        d = R[c, 2, 0] * X[o, 0] + R[c, 2, 1] * X[o, 1] + R[c, 2, 2] * X[o, 2] + t[c, 2]
+        z[o] = d
+        dd = d if abs(d) > 1e-12 else 1e-12
+        ru = x / dd * fx + cx - uv[o, 0]
+        rv = y / dd * fy + cy - uv[o, 1]
+        err[o] = np.sqrt(ru * ru + rv * rv)
+    return err, z
+
+
 class NumbaWindowSolve:
     """``solve(removed, iterations) -> (T_world_cam, X)`` on one :class:`vo.backend.BundleJob` (the
     interface of :class:`vo.bundle_ceres.CeresWindowSolve`); ``removed`` (mask over the job's observations,
@@ -470,3 +489,4 @@ def warm_up() -> None:
     solve_window(R, t, X.copy(), cam, pt, uv, np.ones(cam.size, dtype=np.bool_), 1, 100.0, 100.0, 50.0, 50.0,
                  1.0, 2, 1e-6)
     refine_pose(np.eye(3), np.zeros(3), X, uv[:12], 100.0, 100.0, 50.0, 50.0, 1.0, 2, 1e-6)
+    reprojection(R, t, X[pt], cam, uv, 100.0, 100.0, 50.0, 50.0)
