@@ -10,6 +10,7 @@ near zero, i.e. nothing is kept per frame beyond a few numbers.
 
     .venv/bin/python scripts/bench_vo_memory.py                 # drive, 600 frames, triangulation scale
     .venv/bin/python scripts/bench_vo_memory.py --frames 1200 --scale gt --no-align-tracks --backend none
+    .venv/bin/python scripts/bench_vo_memory.py --frames 1200 --video FFV1 --no-rerun   # decoded from one video file
 """
 from __future__ import annotations
 
@@ -47,6 +48,27 @@ def count_lines(path: Path) -> int:
         return 0
 
 
+def write_video(folder: Path, out: Path, fourcc: str) -> Path:
+    """The sequence's frames as one video file in ``out`` (calibration ``<clip>.txt`` beside it, fx fy cx cy)."""
+    import cv2
+
+    out.mkdir(parents=True, exist_ok=True)
+    frames = sorted((folder / "image_0").glob("*.png"))
+    h, w = cv2.imread(str(frames[0]), cv2.IMREAD_GRAYSCALE).shape
+    path = out / ("clip.mkv" if fourcc == "FFV1" else "clip.avi")
+    api = cv2.CAP_OPENCV_MJPEG if fourcc == "MJPG" else cv2.CAP_FFMPEG
+    wr = cv2.VideoWriter(str(path), api, cv2.VideoWriter_fourcc(*fourcc), 10.0, (w, h), True)
+    if not wr.isOpened():
+        raise SystemExit(f"error: this OpenCV cannot write {fourcc}")
+    wr.set(cv2.VIDEOWRITER_PROP_QUALITY, 100)
+    for f in frames:
+        wr.write(cv2.cvtColor(cv2.imread(str(f), cv2.IMREAD_GRAYSCALE), cv2.COLOR_GRAY2BGR))
+    wr.release()
+    P = [float(x) for x in (folder / "calib.txt").read_text().split()[1:]]
+    path.with_suffix(".txt").write_text(f"{P[0]} {P[5]} {P[2]} {P[6]}\n")
+    return path
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=600, help="frames of the drive sequence (default 600)")
@@ -57,6 +79,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="auto", help="VO backend: auto (default), window or none")
     ap.add_argument("--no-rerun", action="store_true", help="without the Rerun recording")
     ap.add_argument("--every", type=float, default=0.25, help="sampling period (s)")
+    ap.add_argument("--video", choices=("FFV1", "MJPG"), default=None,
+                    help="run on the frames written as one video file (FFV1 .mkv or MJPG .avi, quality 100, its "
+                         "calibration beside it) instead of the PNG folder: the reader decodes as the run goes")
     args = ap.parse_args(argv)
     if not Path("/proc/self/status").exists():
         print("error: this benchmark reads /proc/self/status (Linux only)", file=sys.stderr)
@@ -66,13 +91,20 @@ def main(argv=None) -> int:
     from vo.runner import run_sequence
     from vo.pipeline import VOConfig
 
-    seq = vo.io.open_sequence(synthetic_sequence("drive", args.frames, args.seed))
+    folder = synthetic_sequence("drive", args.frames, args.seed)
     cfg = VOConfig(scale=args.scale, seed=0)
     cfg.frontend_options.update({"align": bool(args.align_tracks)})
     cfg.backend = args.backend
     samples = []  # (frames written, rss MiB)
     stop = threading.Event()
     with tempfile.TemporaryDirectory(prefix="bench_vo_memory_") as tmp:
+        if args.video:
+            if args.scale == "gt":
+                print("error: --video has no ground truth: use --scale triangulation or none", file=sys.stderr)
+                return 2
+            seq = vo.io.open_sequence(write_video(folder, Path(tmp) / "video", args.video))
+        else:
+            seq = vo.io.open_sequence(folder)
         traj = Path(tmp) / "trajectory_tum.txt"
 
         def sample():
@@ -96,7 +128,8 @@ def main(argv=None) -> int:
     n = s.metrics["frames"]
     f = np.array([a for a, _ in samples], dtype=float)
     r = np.array([b for _, b in samples])
-    print(f"drive {args.frames} frames (seed {args.seed}), scale {args.scale}, backend {args.backend}, "
+    print(f"drive {args.frames} frames (seed {args.seed}{', ' + args.video + ' video' if args.video else ''}), "
+          f"scale {args.scale}, backend {args.backend}, "
           f"align {args.align_tracks}, "
           f"rerun {not args.no_rerun}: {n} frames in {wall:.0f} s, recording {rrd_mib:.0f} MiB on disk")
     print(f"RSS before the run {rss0:.0f} MiB; peak during it {r.max():.0f} MiB")
