@@ -513,11 +513,12 @@ def test_gray_input_stays_gray(good_run):
 def test_a_real_run_has_labelled_keypoints_flow_arrows_and_window_frustums(real_runs):
     _, tri, gt = real_runs
     rep = _review_run(tri)
-    for name in ("keypoint labels", "inlier flow", "window keyframes", "blueprint entities exist",
+    for name in ("keypoint labels", "inlier flow", "window keyframes", "live path", "blueprint entities exist",
                  "raw ground truth hidden"):
         assert rep.check(name).ok is True, rep.summary()
     assert "ransac_required" in rep.stats and "ransac_iterations" in rep.stats
-    assert _review_run(gt).check("window keyframes").ok is None  # the frame-to-frame loop has no window
+    for name in ("window keyframes", "live path"):
+        assert _review_run(gt).check(name).ok is None  # the frame-to-frame loop has no window
 
 
 def test_every_entity_the_blueprint_names_is_in_the_recording(real_runs):
@@ -634,3 +635,16 @@ def test_the_window_run_records_the_live_path_beside_the_final_one(real_runs):
     gap = np.linalg.norm(live - final, axis=1)
     assert gap.max() > 1e-4 * np.linalg.norm(final[-1] - final[0])  # the backend revised some frames
     assert len(_latest_strip_points(gt / "recording.rrd", "world/trajectory/live")) == 0  # frame to frame: none
+
+
+def test_a_window_recording_whose_live_path_misses_frames_fails_its_check(tmp_path):
+    logger = RecordingLogger(tmp_path / "r.rrd", K=K, image_size=SIZE, sequence_name="live")
+    for i in range(6):
+        T = circle_pose(i)
+        logger.log_frame(i, timestamp=0.1 * i, T_world_cam=T)
+        logger.log_window(i, timestamp=0.1 * i, keyframes=[(0, circle_pose(0))])
+        if i != 3:  # frame 3's live pose never logged
+            logger.log_live(i, timestamp=0.1 * i, T_world_cam=T)
+    logger.close()
+    chk = review_recording(tmp_path / "r.rrd", verify=False).check("live path")
+    assert chk.ok is False and "5 vertices" in chk.detail and "6 frames" in chk.detail

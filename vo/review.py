@@ -243,6 +243,7 @@ class _Collected:
         self.kp_frames: dict[int, tuple[int, int, int]] = {}  # frame -> (n, inliers, outliers)
         self.point_frames: dict[int, int] = {}
         self.est_blocks: dict[str, tuple[int, np.ndarray]] = {}  # entity -> latest (frame, strip)
+        self.live_blocks: dict[str, tuple[int, np.ndarray]] = {}  # the same for the live path
         self.gt_strips: list[np.ndarray] | None = None  # the raw (unaligned) ground truth
         self.gt_vertex: dict[int, np.ndarray] = {}  # frame -> aligned-GT block vertex logged at that frame
         self.gt_transform: tuple[int, np.ndarray, np.ndarray] | None = None  # latest (frame, M 3x3, t)
@@ -390,14 +391,15 @@ def _collect(reader) -> _Collected:
                 for r in rows:  # the last vertex of the strip logged at frame f is frame f's ground truth
                     if off[r + 1] > off[r] and s_off[off[r] + 1] > s_off[off[r]]:
                         col.gt_vertex[int(frames[r])] = pts[s_off[off[r] + 1] - 1]
-            elif block_index(ent, E["estimate"]) is not None:
+            elif block_index(ent, E["estimate"]) is not None or block_index(ent, E["live"]) is not None:
+                blocks = col.est_blocks if block_index(ent, E["estimate"]) is not None else col.live_blocks
                 for r in rows:
                     f = int(frames[r]) if frames is not None else -1
-                    prev = col.est_blocks.get(ent)
+                    prev = blocks.get(ent)
                     if prev is None or f >= prev[0]:
                         strip = (pts[s_off[off[r]]:s_off[off[r] + 1]] if off[r + 1] > off[r]
                                  else np.zeros((0, 3)))
-                        col.est_blocks[ent] = (f, strip)
+                        blocks[ent] = (f, strip)
         if ent.startswith(E["stats"] + "/") and frames is not None and c("Scalars:scalars") is not None:
             valid, off, child = _list_parts(c("Scalars:scalars"))
             vals = np.asarray(child.to_numpy(zero_copy_only=False), dtype=np.float64)
@@ -426,6 +428,13 @@ def _frames_text(frames) -> str:
     if len(frames) <= 6:
         return ", ".join(str(f) for f in frames)
     return ", ".join(str(f) for f in frames[:5]) + f", ... ({len(frames)} in all)"
+
+
+def _path_vertices(blocks: dict) -> np.ndarray:
+    """The polyline of ``{entity: (frame, strip)}`` blocks in order (each block repeats the last point of
+    the one before)."""
+    parts = [strip if j == 0 else strip[1:] for j, (_, (_, strip)) in enumerate(sorted(blocks.items()))]
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
 
 
 def _aligned_gt_check(rep: ReviewReport, col: _Collected, pf, pt, want_gt, metrics_path) -> Check:
@@ -636,10 +645,7 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     # ---- estimated trajectory polyline through the camera centres
     if col.est_blocks:
         blocks = sorted(col.est_blocks.items())
-        verts = []
-        for j, (_, (_, strip)) in enumerate(blocks):
-            verts.append(strip if j == 0 else strip[1:])
-        verts = np.concatenate(verts) if verts else np.zeros((0, 3))
+        verts = _path_vertices(col.est_blocks)
         if frames and len(np.unique(pf)) == len(pf):
             m = len(pf)
             if len(verts) != m:
@@ -658,6 +664,15 @@ def review_recording(rrd_path, trajectory_tum_path=None, *, expect_ground_truth:
     else:
         checks.append(Check("estimated trajectory", False if len(frames) > 1 else None,
                             f"no LineStrips3D under {E['estimate']}"))
+
+    # ---- the window backend's live path: one vertex per frame, beside the final one
+    if col.live_blocks or col.keyframe_frames:
+        live = _path_vertices(col.live_blocks)
+        checks.append(Check("live path", len(live) == len(frames),
+                            f"{len(live)} vertices under {E['live']} for {len(frames)} frames" if col.live_blocks
+                            else f"a window run without {E['live']}"))
+    else:
+        checks.append(Check("live path", None, "no live path (frame-to-frame backend)"))
 
     # ---- ground truth trajectory (raw, unaligned)
     want_gt = expect_ground_truth if expect_ground_truth is not None else rep.has_ground_truth
