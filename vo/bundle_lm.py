@@ -17,6 +17,25 @@ from numba import njit
 _BEHIND_S = 1e8  # squared pixel error charged to an observation behind its camera
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _to_cam(R, t, c, X, p):
+    """Camera ``c``'s coordinates of point ``p``: R[c] X[p] + t[c]."""
+    x = R[c, 0, 0] * X[p, 0] + R[c, 0, 1] * X[p, 1] + R[c, 0, 2] * X[p, 2] + t[c, 0]
+    y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
+    z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
+    return x, y, z
+
+
+@njit(cache=True, nogil=True)
+def _pose_jacobian(Jc, a0, a2, b1, b2, x, y, z):
+    """Rows d(u, v) / d(w, dt) of the left perturbation X_cam' = Exp(w) X_cam + dt, where d X_cam / d(w, dt)
+    = [-[X_cam]x | I] and (a0, a2), (b1, b2) are d u / d(x, z), d v / d(y, z)."""
+    Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * y, a0 * z - a2 * x, -a0 * y
+    Jc[1, 0], Jc[1, 1], Jc[1, 2] = b2 * y - b1 * z, -b2 * x, b1 * x
+    Jc[0, 3], Jc[0, 4], Jc[0, 5] = a0, 0.0, a2
+    Jc[1, 3], Jc[1, 4], Jc[1, 5] = 0.0, b1, b2
+
+
 @njit(cache=True, nogil=True)
 def _cost(R, t, X, cam, pt, uv, use, fx, fy, cx, cy, c2):
     total = 0.0
@@ -24,9 +43,7 @@ def _cost(R, t, X, cam, pt, uv, use, fx, fy, cx, cy, c2):
         if not use[o]:
             continue
         c, p = cam[o], pt[o]
-        x = R[c, 0, 0] * X[p, 0] + R[c, 0, 1] * X[p, 1] + R[c, 0, 2] * X[p, 2] + t[c, 0]
-        y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
-        z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
+        x, y, z = _to_cam(R, t, c, X, p)
         if z <= 1e-9:
             s = _BEHIND_S
         else:
@@ -70,9 +87,7 @@ def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp
         if not use[o]:
             continue
         c, p = cam[o], pt[o]
-        x = R[c, 0, 0] * X[p, 0] + R[c, 0, 1] * X[p, 1] + R[c, 0, 2] * X[p, 2] + t[c, 0]
-        y = R[c, 1, 0] * X[p, 0] + R[c, 1, 1] * X[p, 1] + R[c, 1, 2] * X[p, 2] + t[c, 1]
-        z = R[c, 2, 0] * X[p, 0] + R[c, 2, 1] * X[p, 1] + R[c, 2, 2] * X[p, 2] + t[c, 2]
+        x, y, z = _to_cam(R, t, c, X, p)
         if z <= 1e-9:
             W[o].fill(0.0)
             continue
@@ -92,11 +107,7 @@ def _linearize(R, t, X, cam, pt, uv, use, nfix, fx, fy, cx, cy, c2, U, gc, V, gp
         if c < nfix:
             W[o].fill(0.0)
             continue
-        # d X_cam / d(w, dt) = [-[X_cam]x | I]
-        Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * y, a0 * z - a2 * x, -a0 * y
-        Jc[1, 0], Jc[1, 1], Jc[1, 2] = b2 * y - b1 * z, -b2 * x, b1 * x
-        Jc[0, 3], Jc[0, 4], Jc[0, 5] = a0, 0.0, a2
-        Jc[1, 3], Jc[1, 4], Jc[1, 5] = 0.0, b1, b2
+        _pose_jacobian(Jc, a0, a2, b1, b2, x, y, z)
         f = c - nfix
         for i in range(6):
             for j in range(6):
@@ -345,9 +356,7 @@ def reprojection(R, t, X, cam, uv, fx, fy, cx, cy):
     err, z = np.empty(n), np.empty(n)
     for o in range(n):
         c = cam[o]
-        x = R[c, 0, 0] * X[o, 0] + R[c, 0, 1] * X[o, 1] + R[c, 0, 2] * X[o, 2] + t[c, 0]
-        y = R[c, 1, 0] * X[o, 0] + R[c, 1, 1] * X[o, 1] + R[c, 1, 2] * X[o, 2] + t[c, 1]
-        d = R[c, 2, 0] * X[o, 0] + R[c, 2, 1] * X[o, 1] + R[c, 2, 2] * X[o, 2] + t[c, 2]
+        x, y, d = _to_cam(R, t, c, X, o)
         z[o] = d
         dd = d if abs(d) > 1e-12 else 1e-12
         ru = x / dd * fx + cx - uv[o, 0]
@@ -400,7 +409,7 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
     pt = np.arange(n)
     use = np.ones(n, dtype=np.bool_)
     c2 = loss_px * loss_px
-    Rs, ts = np.empty((1, 3, 3)), np.empty((1, 3))
+    Rs, ts = np.empty((1, 3, 3)), np.empty((1, 3))  # the current pose as camera 0 of a one-camera window
     for i in range(3):
         ts[0, i] = t[i]
         for j in range(3):
@@ -422,9 +431,7 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
                 for j in range(6):
                     H[i, j] = 0.0
             for o in range(n):
-                Xc0 = R[0, 0] * X[o, 0] + R[0, 1] * X[o, 1] + R[0, 2] * X[o, 2] + t[0]
-                Xc1 = R[1, 0] * X[o, 0] + R[1, 1] * X[o, 1] + R[1, 2] * X[o, 2] + t[1]
-                z = R[2, 0] * X[o, 0] + R[2, 1] * X[o, 1] + R[2, 2] * X[o, 2] + t[2]
+                Xc0, Xc1, z = _to_cam(Rs, ts, 0, X, o)
                 if z <= 1e-9:
                     continue
                 iz = 1.0 / z
@@ -433,10 +440,7 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
                 w = 1.0 / (1.0 + (ru * ru + rv * rv) / c2)
                 a0, a2 = fx * iz, -fx * Xc0 * iz * iz
                 b1, b2 = fy * iz, -fy * Xc1 * iz * iz
-                Jc[0, 0], Jc[0, 1], Jc[0, 2] = a2 * Xc1, a0 * z - a2 * Xc0, -a0 * Xc1
-                Jc[1, 0], Jc[1, 1], Jc[1, 2] = b2 * Xc1 - b1 * z, -b2 * Xc0, b1 * Xc0
-                Jc[0, 3], Jc[0, 4], Jc[0, 5] = a0, 0.0, a2
-                Jc[1, 3], Jc[1, 4], Jc[1, 5] = 0.0, b1, b2
+                _pose_jacobian(Jc, a0, a2, b1, b2, Xc0, Xc1, z)
                 for i in range(6):
                     for j in range(6):
                         H[i, j] += w * (Jc[0, i] * Jc[0, j] + Jc[1, i] * Jc[1, j])
@@ -465,9 +469,9 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
         relinearize, radius, nu = _trust_region(rho, radius, nu)
         if relinearize:
             for i in range(3):
-                t[i] = t1[0, i]
+                t[i] = ts[0, i] = t1[0, i]
                 for j in range(3):
-                    R[i, j] = R1[0, i, j]
+                    R[i, j] = Rs[0, i, j] = R1[0, i, j]
             done = (cost - new) <= function_tolerance * cost
             cost = new
             if done:
