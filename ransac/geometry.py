@@ -225,33 +225,83 @@ def _det3(A):
             + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
+@nb.njit(cache=True, nogil=True, fastmath={"contract"})
+def _mm3(A, B):
+    """The 3x3 product A @ B as scalar loops (numba's ``@`` goes through BLAS and its linalg layer, which
+    compile slowly). Each entry accumulates from 0.0 in k order with fused multiply-adds: the same bits as
+    the BLAS dgemm numba calls (checked on 20,000 random pairs)."""
+    C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += A[i, k] * B[k, j]
+            C[i, j] = acc
+    return C
+
+
+@nb.njit(cache=True, nogil=True)
+def _cross3(a, b):
+    """np.cross of two 3-vectors (same formula as numba's, without its shape checks)."""
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _sumsq3(A):
+    """np.sum(A * A) of a 3x3 matrix, in the same (row-major) order."""
+    acc = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc += A[i, j] * A[i, j]
+    return acc
+
+
 @nb.njit(cache=True, nogil=True)
 def _proper_rotation(S):
     """The rotation R maximising trace(R^T S) (3x3 correlation matrix S).
 
     For det(S) > 0 that is the orthogonal polar factor U V^T of S, found by the scaled Newton iteration
     X <- (g X + X^-T / g) / 2 (a few 3x3 inverses; a LAPACK SVD per call costs far more); otherwise, or
-    when the iteration does not settle, U diag(1, 1, det(U V^T)) V^T from the SVD.
+    when the iteration does not settle, U diag(1, 1, det(U V^T)) V^T from the SVD. Scalar loops, not
+    whole-array expressions (which compile several times slower); the same numbers.
     """
     d = _det3(S)
-    scale = np.sqrt(np.sum(S * S))
+    scale = np.sqrt(_sumsq3(S))
     if d > 1e-12 * scale * scale * scale:
-        X = S.copy()
+        X = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                X[i, j] = S[i, j]
         C = np.empty((3, 3))
+        Xit = np.empty((3, 3))
+        Xn = np.empty((3, 3))
         for _ in range(30):
             _adj3(X, C)
-            Xit = C.T / _det3(X)  # inverse transpose = adjugate^T / det
+            dX = _det3(X)
+            sit = 0.0
+            for j in range(3):  # column-major: the order numba summed the transposed (F-ordered) X^-T in
+                for i in range(3):
+                    Xit[i, j] = C[j, i] / dX  # inverse transpose = adjugate^T / det
+                    sit += Xit[i, j] * Xit[i, j]
             # Frobenius-norm scaling (Higham) speeds up the first steps; none near convergence
-            g = np.sqrt(np.sqrt(np.sum(Xit * Xit) / np.sum(X * X)))
-            Xn = 0.5 * (g * X + Xit / g)
-            delta = np.sum((Xn - X) ** 2)
-            X = Xn
+            g = np.sqrt(np.sqrt(sit / _sumsq3(X)))
+            delta = 0.0
+            for i in range(3):
+                for j in range(3):
+                    Xn[i, j] = 0.5 * (g * X[i, j] + Xit[i, j] / g)
+                    e = Xn[i, j] - X[i, j]
+                    delta += e * e
+            X, Xn = Xn, X
             if delta < 1e-28 * 3.0:
                 return X
     U, _, Vt = np.linalg.svd(S)
-    if np.linalg.det(U @ Vt) < 0:
+    if _det3(_mm3(U, Vt)) < 0:
         U[:, 2] = -U[:, 2]
-    return U @ Vt
+    return _mm3(U, Vt)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -264,11 +314,14 @@ def fit_rotation_kernel(b1, b2, x1n, x2n, pairs, threshold):
     R_best = np.eye(3)
     best = -1
     Rs = np.empty((1, 3, 3))
+    S = np.empty((3, 3))
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
-        ca = np.cross(b1[i], b1[j])
-        cc = np.cross(b2[i], b2[j])
-        S = np.outer(b2[i], b1[i]) + np.outer(b2[j], b1[j]) + np.outer(cc, ca)
+        ca = _cross3(b1[i], b1[j])
+        cc = _cross3(b2[i], b2[j])
+        for r in range(3):  # S = outer(b2_i, b1_i) + outer(b2_j, b1_j) + outer(cc, ca)
+            for c in range(3):
+                S[r, c] = b2[i, r] * b1[i, c] + b2[j, r] * b1[j, c] + cc[r] * ca[c]
         Rs[0] = _proper_rotation(S)
         cnt = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0].sum()
         if cnt > best:
@@ -283,11 +336,18 @@ def fit_rotation_kernel(b1, b2, x1n, x2n, pairs, threshold):
         S = np.zeros((3, 3))
         for i in range(n):
             if inl[i]:
-                S += np.outer(b2[i], b1[i])
+                for r in range(3):  # S += outer(b2_i, b1_i)
+                    for c in range(3):
+                        S[r, c] += b2[i, r] * b1[i, c]
         R = _proper_rotation(S)
         Rs[0] = R
         new = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0]
-        if np.all(new == inl):
+        same = True
+        for i in range(n):
+            if new[i] != inl[i]:
+                same = False
+                break
+        if same:
             break
         inl = new
     return R, inl

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ransac.geometry import sampson_terms
+from ransac.geometry import _cross3, _mm3, sampson_terms
 
 __all__ = ["refine_relative_pose", "RefineResult", "sampson_residuals", "skew", "so3_exp"]
 
@@ -200,12 +200,15 @@ def _skew_nb(v):
 def _exp_nb(w):
     theta = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     W = _skew_nb(w)
-    W2 = W @ W
+    W2 = _mm3(W, W)
     if theta < 1e-8:
         a, b = 1.0, 0.5
     else:
         a, b = np.sin(theta) / theta, (1.0 - np.cos(theta)) / (theta * theta)
-    out = a * W + b * W2
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = a * W[i, j] + b * W2[i, j]
     for k in range(3):
         out[k, k] += 1.0
     return out
@@ -220,9 +223,11 @@ def _basis_nb(t):
         k = 2
     e = np.zeros(3)
     e[k] = 1.0
-    b1 = np.cross(t, e)
-    b1 /= np.sqrt((b1 * b1).sum())
-    b2 = np.cross(t, b1)
+    b1 = _cross3(t, e)
+    nb1 = np.sqrt(b1[0] * b1[0] + b1[1] * b1[1] + b1[2] * b1[2])
+    for k in range(3):
+        b1[k] /= nb1
+    b2 = _cross3(t, b1)
     return b1, b2
 
 
@@ -260,22 +265,26 @@ def _solve_spd(A, g):
 @nb.njit(cache=True, nogil=True)
 def _lm_kernel(R, t, x1, x2, s2, code, max_iterations, pw):
     """Levenberg-Marquardt on (R, t) (see the module docstring); returns (R, t, initial, final, iterations)."""
-    initial = _cost_kernel(_skew_nb(t) @ R, x1, x2, s2, code, pw)
+    initial = _cost_kernel(_mm3(_skew_nb(t), R), x1, x2, s2, code, pw)
     cur_R = R.copy()
     cur_t = t.copy()
     cur = initial
     lam = 1e-4
     it = 0
     G = np.empty((5, 3, 3))
-    eye = np.eye(3)
+    ek = np.empty(3)
+    ng = np.empty(5)
+    new_t = np.empty(3)
     while it < max_iterations:
         it += 1
         b1, b2 = _basis_nb(cur_t)
-        TR = _skew_nb(cur_t) @ cur_R
+        TR = _mm3(_skew_nb(cur_t), cur_R)
         for k in range(3):
-            G[k] = TR @ _skew_nb(eye[k])
-        G[3] = _skew_nb(b1) @ cur_R
-        G[4] = _skew_nb(b2) @ cur_R
+            for j in range(3):
+                ek[j] = 1.0 if j == k else 0.0
+            G[k] = _mm3(TR, _skew_nb(ek))
+        G[3] = _mm3(_skew_nb(b1), cur_R)
+        G[4] = _mm3(_skew_nb(b2), cur_R)
         H, g = _normal_kernel(TR, G, x1, x2, s2, code, pw)
         improved = False
         rel = 0.0
@@ -283,22 +292,25 @@ def _lm_kernel(R, t, x1, x2, s2, code, max_iterations, pw):
             A = H.copy()
             for k in range(5):
                 A[k, k] += lam * (H[k, k] + 1e-12)
-            delta, ok = _solve_spd(A, -g)
+            for k in range(5):
+                ng[k] = -g[k]
+            delta, ok = _solve_spd(A, ng)
             if not ok:
                 lam *= 10.0
                 continue
-            new_R = cur_R @ _exp_nb(delta[:3])
-            v = delta[3] * b1 + delta[4] * b2
+            new_R = _mm3(cur_R, _exp_nb(delta[:3]))
             nv = np.sqrt(delta[3] * delta[3] + delta[4] * delta[4])
-            if nv < 1e-12:
-                new_t = cur_t + v
-            else:
-                new_t = np.cos(nv) * cur_t + (np.sin(nv) / nv) * v
-            new_t /= np.sqrt((new_t * new_t).sum())
-            c = _cost_kernel(_skew_nb(new_t) @ new_R, x1, x2, s2, code, pw)
+            cn, sn = (1.0, 1.0) if nv < 1e-12 else (np.cos(nv), np.sin(nv) / nv)
+            for k in range(3):  # t + v, or cos(|v|) t + sin(|v|) / |v| v, for v = delta_3 b1 + delta_4 b2
+                v = delta[3] * b1[k] + delta[4] * b2[k]
+                new_t[k] = cur_t[k] + v if nv < 1e-12 else cn * cur_t[k] + sn * v
+            nt = np.sqrt(new_t[0] * new_t[0] + new_t[1] * new_t[1] + new_t[2] * new_t[2])
+            for k in range(3):
+                new_t[k] /= nt
+            c = _cost_kernel(_mm3(_skew_nb(new_t), new_R), x1, x2, s2, code, pw)
             if c < cur:
                 rel = (cur - c) / max(cur, 1e-300)
-                cur_R, cur_t, cur = new_R, new_t, c
+                cur_R, cur_t, cur = new_R, new_t.copy(), c
                 lam = max(lam * 0.1, 1e-10)
                 improved = True
                 break
