@@ -268,7 +268,9 @@ def _sym3_eig(A):
     Returns (w (3,), V (3, 3)) with w descending and V[:, k] the unit eigenvector of w[k].
     """
     a = A.copy()
-    V = np.eye(3)
+    V = np.zeros((3, 3))
+    for k in range(3):
+        V[k, k] = 1.0
     for _ in range(30):
         off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
         diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
@@ -297,9 +299,34 @@ def _sym3_eig(A):
                 vkq = V[k, q]
                 V[k, p] = c * vkp - sn * vkq
                 V[k, q] = sn * vkp + c * vkq
-    w = np.array([a[0, 0], a[1, 1], a[2, 2]])
-    order = np.argsort(-w)
-    return w[order], V[:, order]
+    # order = np.argsort(-w), spelled out (numba's sort compiles slowly): its insertion sort for short arrays,
+    # stable, NaN last
+    neg = np.empty(3)
+    order = np.empty(3, dtype=np.int64)
+    for k in range(3):
+        neg[k] = -a[k, k]
+        order[k] = k
+    for i in range(1, 3):
+        r = order[i]
+        v = neg[r]
+        j = i
+        while j > 0 and _lt_nan_last(v, neg[order[j - 1]]):
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = r
+    w = np.empty(3)
+    Vs = np.empty((3, 3))
+    for k in range(3):
+        w[k] = a[order[k], order[k]]
+        for i in range(3):
+            Vs[i, k] = V[i, order[k]]
+    return w, Vs
+
+
+@nb.njit(cache=True, nogil=True)
+def _lt_nan_last(a, b):
+    """numba's (and NumPy's) sort order of floats: a < b, NaN after everything."""
+    return a < b or (np.isnan(b) and not np.isnan(a))
 
 
 @nb.njit(cache=True, nogil=True)

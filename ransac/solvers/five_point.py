@@ -494,7 +494,7 @@ def _make_work():
             make_root_work(10), np.empty((8, 20)))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")  # one call site: no library of its own
 def _solve_sample(x1, x2, idx, out, m, work):
     """Append the essential matrices of one five-point sample to out starting at row m; returns the new m, or
     -1 (nothing appended) when every elimination is ill-conditioned: the sample is then for
