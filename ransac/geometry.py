@@ -251,6 +251,15 @@ def _cross3(a, b):
 
 
 @nb.njit(cache=True, nogil=True)
+def _set3(G, k, M):
+    """G[k] = M for a 3x3 M, element by element (an array assignment compiles numba's shape-mismatch error
+    message, string formatting included)."""
+    for i in range(3):
+        for j in range(3):
+            G[k, i, j] = M[i, j]
+
+
+@nb.njit(cache=True, nogil=True)
 def _sumsq3(A):
     """np.sum(A * A) of a 3x3 matrix, in the same (row-major) order."""
     acc = 0.0
@@ -300,7 +309,8 @@ def _proper_rotation(S):
                 return X
     U, _, Vt = np.linalg.svd(S)
     if _det3(_mm3(U, Vt)) < 0:
-        U[:, 2] = -U[:, 2]
+        for i in range(3):
+            U[i, 2] = -U[i, 2]
     return _mm3(U, Vt)
 
 
@@ -322,12 +332,12 @@ def fit_rotation_kernel(b1, b2, x1n, x2n, pairs, threshold):
         for r in range(3):  # S = outer(b2_i, b1_i) + outer(b2_j, b1_j) + outer(cc, ca)
             for c in range(3):
                 S[r, c] = b2[i, r] * b1[i, c] + b2[j, r] * b1[j, c] + cc[r] * ca[c]
-        Rs[0] = _proper_rotation(S)
+        _set3(Rs, np.int64(0), _proper_rotation(S))
         cnt = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0].sum()
         if cnt > best:
             best = cnt
             R_best = Rs[0].copy()
-    Rs[0] = R_best
+    _set3(Rs, np.int64(0), R_best)
     inl = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0]
     R = R_best
     for _ in range(2):
@@ -340,7 +350,7 @@ def fit_rotation_kernel(b1, b2, x1n, x2n, pairs, threshold):
                     for c in range(3):
                         S[r, c] += b2[i, r] * b1[i, c]
         R = _proper_rotation(S)
-        Rs[0] = R
+        _set3(Rs, np.int64(0), R)
         new = rotation_inliers_kernel(Rs, x1n, x2n, threshold)[0]
         same = True
         for i in range(n):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ransac.geometry import _cross3, _mm3, sampson_terms
+from ransac.geometry import _cross3, _mm3, _set3, sampson_terms
 
 __all__ = ["refine_relative_pose", "RefineResult", "sampson_residuals", "skew", "so3_exp"]
 
@@ -282,9 +282,9 @@ def _lm_kernel(R, t, x1, x2, s2, code, max_iterations, pw):
         for k in range(3):
             for j in range(3):
                 ek[j] = 1.0 if j == k else 0.0
-            G[k] = _mm3(TR, _skew_nb(ek))
-        G[3] = _mm3(_skew_nb(b1), cur_R)
-        G[4] = _mm3(_skew_nb(b2), cur_R)
+            _set3(G, k, _mm3(TR, _skew_nb(ek)))
+        _set3(G, np.int64(3), _mm3(_skew_nb(b1), cur_R))
+        _set3(G, np.int64(4), _mm3(_skew_nb(b2), cur_R))
         H, g = _normal_kernel(TR, G, x1, x2, s2, code, pw)
         improved = False
         rel = 0.0

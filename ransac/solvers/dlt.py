@@ -230,7 +230,7 @@ def _hartley_2d(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --------------------------------------------------------------------------- fused minimal solver
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _normalise4(p, off, out):
     """Hartley-normalise the 4 points p[k, off:off+2] into out (4, 2); returns (cx, cy, s)."""
     cx = 0.25 * (p[0, off] + p[1, off] + p[2, off] + p[3, off])
@@ -246,28 +246,23 @@ def _normalise4(p, off, out):
     return cx, cy, s
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _tri(x, a, b, c):
     return (x[b, 0] - x[a, 0]) * (x[c, 1] - x[a, 1]) - (x[b, 1] - x[a, 1]) * (x[c, 0] - x[a, 0])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _sample_ok(u, v, eps):
     """Same rule as :func:`four_point_sample_ok` for one pair of normalised 4-point sets."""
     sign = 0.0
     for t in range(4):
-        if t == 0:
-            d1 = _tri(u, 0, 1, 2)
-            d2 = _tri(v, 0, 1, 2)
-        elif t == 1:
-            d1 = _tri(u, 0, 1, 3)
-            d2 = _tri(v, 0, 1, 3)
-        elif t == 2:
-            d1 = _tri(u, 0, 2, 3)
-            d2 = _tri(v, 0, 2, 3)
-        else:
-            d1 = _tri(u, 1, 2, 3)
-            d2 = _tri(v, 1, 2, 3)
+        # the triangles (0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3); plain int64 indices (literal arguments
+        # would compile _tri once per triangle)
+        i0 = 0 if t < 3 else 1
+        i1 = 1 if t < 2 else 2
+        i2 = 2 if t == 0 else 3
+        d1 = _tri(u, i0, i1, i2)
+        d2 = _tri(v, i0, i1, i2)
         if not (abs(d1) > eps and abs(d2) > eps):
             return False
         s = 1.0 if (d1 > 0) == (d2 > 0) else -1.0
@@ -278,7 +273,7 @@ def _sample_ok(u, v, eps):
     return True
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _basis(x, A):
     """A (3, 3) = [p1 p2 p3] diag(lam) with [p1 p2 p3] lam = p4 (homogeneous points of x (4, 2))."""
     # columns p_k = (x_k, y_k, 1); solve by Cramer's rule with the adjugate
@@ -304,7 +299,7 @@ def _basis(x, A):
     A[2, 2] = l2
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _adj3(a, out):
     out[0, 0] = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     out[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
@@ -326,8 +321,8 @@ def _valid_kernel(data, samples, eps, ok):
         for k in range(4):
             for j in range(4):
                 p[k, j] = data[samples[b, k], j]
-        _normalise4(p, 0, u)
-        _normalise4(p, 2, v)
+        _normalise4(p, np.int64(0), u)
+        _normalise4(p, np.int64(2), v)
         ok[b] = _sample_ok(u, v, eps)
 
 
@@ -344,8 +339,8 @@ def _minimal_kernel(data, samples, eps, H, ok):
         for k in range(4):
             for j in range(4):
                 p[k, j] = data[samples[b, k], j]
-        cx1, cy1, s1 = _normalise4(p, 0, u)
-        cx2, cy2, s2 = _normalise4(p, 2, v)
+        cx1, cy1, s1 = _normalise4(p, np.int64(0), u)
+        cx2, cy2, s2 = _normalise4(p, np.int64(2), v)
         if not _sample_ok(u, v, eps):
             ok[b] = False
             continue
