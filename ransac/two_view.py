@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ransac import _precompile
 from ransac._repr import result_repr
 from ransac._checks import (as_points, check_camera_matrix, check_choice, check_int, check_positive,
                             check_probability, check_same_length, make_rng)
@@ -726,9 +727,11 @@ def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence
     if refine:  # the engine's final least-squares refit (and LO at high inlier ratios) is superseded below
         opts.setdefault("refinement", None)
         opts.setdefault("lo_max_inlier_ratio", o.lo_max_inlier_ratio)
+    _precompile.start()  # cold cache: a helper process compiles the later-stage kernels meanwhile
     t_ransac = time.perf_counter()
     res = _run_engine(data, EssentialModel(solver, nonlinear_scale=thr if o.nonlinear_lo else None), thr, rng, opts)
     t_ransac = time.perf_counter() - t_ransac
+    _precompile.wait()  # no-op unless that helper runs: load its kernels rather than compile them again
     info = {"engine": dict(_res_get(res, "info", {}) or {}), "ransac_time_s": t_ransac,
             "threshold_normalised": thr}
     if not res.success or res.model is None:

@@ -1,6 +1,8 @@
 """The numba cache guard drops cached kernels when any source of the package changes."""
 import os
 
+import pytest
+
 from ransac import _numba_cache as guard
 
 
@@ -94,3 +96,77 @@ def test_the_notice_is_logged_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
     cold, warm = (r.stderr for r in runs)
     assert cold.count(guard.NOTICE) == 1, cold
     assert guard.NOTICE not in warm, warm
+
+
+# ---- the cold-start helper process (ransac._precompile)
+@pytest.fixture
+def fresh_precompile(monkeypatch):
+    from ransac import _precompile as pc
+
+    monkeypatch.setattr(pc, "_state", {"checked": False, "proc": None, "ready": None})
+    monkeypatch.delenv(pc.ENV, raising=False)
+    return pc
+
+
+def test_no_helper_when_turned_off_or_when_the_later_kernels_are_cached(fresh_precompile, monkeypatch):
+    pc = fresh_precompile
+    monkeypatch.setattr(pc, "_later_stage_cached", lambda: False)
+    monkeypatch.setenv(pc.ENV, "0")
+    pc.start()
+    assert pc._state["proc"] is None
+    pc.wait()  # nothing to wait for
+    monkeypatch.delenv(pc.ENV)
+    monkeypatch.setattr(pc, "_state", {"checked": False, "proc": None, "ready": None})
+    monkeypatch.setattr(pc, "_later_stage_cached", lambda: True)
+    pc.start()
+    assert pc._state["proc"] is None
+
+
+def test_a_failing_helper_does_not_hold_up_the_caller(fresh_precompile, monkeypatch):
+    import time
+
+    pc = fresh_precompile
+    monkeypatch.setattr(pc, "_later_stage_cached", lambda: False)
+    monkeypatch.setattr(pc, "_enabled", lambda: True)
+    monkeypatch.setattr(pc, "_COMMAND", ["-c", "raise SystemExit(3)"])
+    pc.start()
+    assert pc._state["proc"] is not None
+    pc.start()  # once per process
+    t0 = time.perf_counter()
+    pc.wait(timeout=60)
+    assert time.perf_counter() - t0 < 30  # ended at the helper's exit, not at the timeout
+    assert pc._state["proc"].wait(timeout=30) == 3
+
+
+def test_the_helper_compiles_the_later_kernels_into_the_shared_cache_and_says_ready():
+    # the helper in this test's (shared, usually warm) cache: it prints its line and leaves the refinement
+    # kernel's cache index behind, which is what makes a later start() launch none
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ransac import _precompile as pc
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    env[pc.ENV] = "0"
+    r = subprocess.run([sys.executable, *pc._COMMAND], env=env, cwd=root, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "ready\n"
+    assert pc._later_stage_cached()
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="the helper needs a second CPU")
+def test_the_helper_waits_for_an_idle_core_unless_forced(fresh_precompile, monkeypatch):
+    pc = fresh_precompile
+    ncpu = os.cpu_count()
+    monkeypatch.setattr(os, "getloadavg", lambda: (ncpu - 1.0, 0.0, 0.0))  # all but one core busy
+    assert not pc._enabled()
+    monkeypatch.setenv(pc.ENV, "1")
+    assert pc._enabled()
+    monkeypatch.setenv(pc.ENV, "0")
+    assert not pc._enabled()
+    monkeypatch.delenv(pc.ENV)
+    monkeypatch.setattr(os, "getloadavg", lambda: (ncpu - 2.0, 0.0, 0.0))  # a core and more idle
+    assert pc._enabled()
