@@ -48,7 +48,7 @@ def ensure_consistent_cache() -> bool:
 
 #: seconds the kernels of a first estimate_relative_pose take to compile on an empty cache (measured on 2
 #: cores: scripts/bench_cold_start.py); only quoted in the notice
-COLD_COMPILE_S = 60
+COLD_COMPILE_S = 30
 NOTICE = (f"ransac: compiling numba kernels (first use, ~{COLD_COMPILE_S} s; cached afterwards)")
 _announced = False
 
