@@ -440,15 +440,20 @@ def _why(exc: OSError) -> str:
     return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
 
 
+#: seconds `vo run` spends compiling on an empty cache before its first pose, on 2 cores (ransac's kernels,
+#: the window solves, the track alignment; measured by scripts/bench_cold_start.py --only-vo)
+VO_COLD_COMPILE_S = 45
+
+
 def _warm_up(cfg, progress: bool) -> float:
     """:func:`vo.pipeline.warm_up`, with one line on stderr when a numba kernel of ransac or vo has to compile
     (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm start).
     Printed with --quiet too: it is neither the progress bar nor the summary."""
-    from ransac._numba_cache import COLD_COMPILE_S, announce_compiles
+    from ransac._numba_cache import announce_compiles
     from vo.pipeline import warm_up
 
     def notice():
-        print(f"compiling numba kernels (first run after an install or a source change, ~{COLD_COMPILE_S} s; "
+        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s; "
               "cached afterwards) ...", file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
