@@ -77,7 +77,7 @@ def test_same_seed_same_trajectory_with_the_solve_on_a_thread(drive_seq, tmp_pat
 
 
 def test_synchronous_and_threaded_solves_track_alike(drive_seq, tmp_path):
-    sync = _ate(_run(drive_seq, tmp_path / "s", scale="triangulation"))
+    sync = _ate(_run(drive_seq, tmp_path / "s", scale="triangulation", window={"bundle.asynchronous": False}))
     thr = _ate(_run(drive_seq, tmp_path / "t", scale="triangulation", window={"bundle.asynchronous": True}))
     assert max(sync, thr) < 0.01 * _path_length(drive_seq)
 

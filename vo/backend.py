@@ -51,7 +51,7 @@ class BundleOptions:
     max_iterations: int = 5
     function_tolerance: float = 1e-6
     num_threads: int = 1  # Ceres threads (solver "ceres"; more than one is not bit-deterministic)
-    asynchronous: bool = False  # solve on a worker thread, merged before the next keyframe (vo.tracking)
+    asynchronous: bool = True  # solve on a worker thread, merged before the next keyframe (vo.tracking)
     min_track: int = 2  # window observations a point needs to take part
     resolve_share: float = 0.0  # solve again only when more than this share of observations was removed
     solver: str = "numba"  # "numba": vo.bundle_lm (no Python per point, GIL released); "ceres": pycolmap
