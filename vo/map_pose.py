@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vo.bundle_lm import refine_pose
+from vo.bundle_lm import refine_pose, reprojection
 from vo.frontend import Matches
 from vo.map import Keyframe, Map
 from vo.pipeline import PoseEstimate, _inv, _normalise, _pose
@@ -61,15 +61,14 @@ class MapPose:
             if s is not None:
                 T_cw = _pose(est.R, s * t) @ T_kf_world
         R, t = np.ascontiguousarray(T_cw[:3, :3]), np.ascontiguousarray(T_cw[:3, 3])
-        refine_pose(R, t, np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(uv, dtype=np.float64),
-                    *self._intr, self.loss_px, self.max_iterations, 1e-6)
+        Xa, uva = np.ascontiguousarray(X, dtype=np.float64), np.ascontiguousarray(uv, dtype=np.float64)
+        refine_pose(R, t, Xa, uva, *self._intr, self.loss_px, self.max_iterations, 1e-6)
         if not (np.isfinite(R).all() and np.isfinite(t).all()):
             return None
         T_cw = np.eye(4)
         T_cw[:3, :3], T_cw[:3, 3] = R, t
-        Xc = X @ T_cw[:3, :3].T + T_cw[:3, 3]
-        px = Xc[:, :2] / np.maximum(Xc[:, 2:], 1e-9) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
-        err = np.where(Xc[:, 2] > 0, np.linalg.norm(px - uv, axis=1), np.inf)
+        err, z = reprojection(R[None], t[None], Xa, np.zeros(len(uv), dtype=np.int64), uva, *self._intr)
+        err[z <= 0] = np.inf
         inl = err < self.outlier_px
         if inl.sum() < self.min_points:
             return None
