@@ -3,7 +3,7 @@
 
     python scripts/review.py runs/<seq>/recording.rrd [runs/<seq>/trajectory_tum.txt]
 
-The same checks as ``python -m vo review RUN_DIR/`` (vo/review.py holds both). Prints one line per check; exit 0 when every check passes, 1 when one fails, 2 when the files
+The same checks as ``python -m vo review RUN_DIR/`` (vo/review/ holds both). Prints one line per check; exit 0 when every check passes, 1 when one fails, 2 when the files
 cannot be read. Without the TUM path, ``trajectory_tum.txt`` next to the recording is used if present.
 
 ``--screenshot out.png`` also renders the recording with the Rerun viewer in headless mode (no window,

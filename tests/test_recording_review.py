@@ -573,12 +573,12 @@ def test_the_alignment_is_refitted_as_the_run_goes_and_ends_at_the_last_frame(tm
 
 def test_vo_review_screenshot_without_a_vulkan_driver_is_exit_2_with_one_line(good_run, tmp_path, capsys,
                                                                                monkeypatch):
-    import vo.review
+    import vo.review.viewer
 
     from tests.conftest import cli_error_line
 
     rrd, _, _ = good_run
-    monkeypatch.setattr(vo.review, "vulkan_drivers", lambda: [])
+    monkeypatch.setattr(vo.review.viewer, "vulkan_drivers", lambda: [])
     line = cli_error_line(capsys, ["review", str(rrd), "--no-verify", "--screenshot", str(tmp_path / "x.png")])
     assert "no Vulkan driver" in line and "mesa-vulkan-drivers" in line
     assert not (tmp_path / "x.png").exists()
