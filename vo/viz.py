@@ -163,7 +163,7 @@ class RecordingLogger:
         self._closed = False
         _writer.opened(self)
         statics.log_statics(rr, self.rec, sequence=self.sequence_name, image_size=self.image_size, K=self.K,
-                            alignment=self.alignment_mode, truth=self._scene.truth)
+                            alignment=self.alignment_mode, gt_poses=gt)
 
     @property
     def alignment(self) -> dict | None:

@@ -34,21 +34,6 @@ class GroundTruth:
     def has_pairs(self) -> bool:
         return bool(self._est)
 
-    def log_static(self) -> None:
-        """The raw ground truth (split where poses are missing) and the head label's style."""
-        rr = self._rr
-        pos = self.poses[:, :3, 3]
-        idx = np.flatnonzero(np.all(np.isfinite(pos), axis=1))
-        strips = []
-        if idx.size:
-            breaks = np.flatnonzero(np.diff(idx) > 1) + 1
-            strips = [pos[run] for run in np.split(idx, breaks)]
-        self._rec.log(ENTITY["gt_raw"], rr.LineStrips3D(strips, colors=GT_RAW_COLOR, radii=-1.0,
-                                                        labels=["ground truth (raw, unaligned)"] * len(strips)),
-                      static=True)
-        self._rec.log(ENTITY["gt_aligned"] + "/head", rr.Points3D.from_fields(
-            colors=[GT_COLOR], radii=[-4.0], show_labels=True), static=True)
-
     def pose_of(self, i: int, gt_pose, n_logged: int) -> np.ndarray | None:
         """Frame ``i``'s ground truth (``gt_pose`` if given, else from ``poses``), None where not finite."""
         if gt_pose is not None:
@@ -135,3 +120,18 @@ def fit_alignment(est: list, gt: list, mode: str, first_pair) -> dict | None:
     res = gt - (s * est @ R.T + t)
     rmse = float(np.sqrt(np.mean(np.einsum("ij,ij->i", res, res))))
     return {"mode": mode, "scale": float(s), "R": R, "t": t, "ate_rmse_m": rmse, "frames": n}
+
+
+def log_raw(rr, rec, poses: np.ndarray) -> None:
+    """The ground truth as given, ``poses`` (N, 4, 4), static (split where poses are missing), and the
+    style of the aligned path's head label."""
+    pos = poses[:, :3, 3]
+    idx = np.flatnonzero(np.all(np.isfinite(pos), axis=1))
+    strips = []
+    if idx.size:
+        breaks = np.flatnonzero(np.diff(idx) > 1) + 1
+        strips = [pos[run] for run in np.split(idx, breaks)]
+    rec.log(ENTITY["gt_raw"], rr.LineStrips3D(strips, colors=GT_RAW_COLOR, radii=-1.0,
+                                              labels=["ground truth (raw, unaligned)"] * len(strips)), static=True)
+    rec.log(ENTITY["gt_aligned"] + "/head", rr.Points3D.from_fields(colors=[GT_COLOR], radii=[-4.0], show_labels=True),
+            static=True)

@@ -4,6 +4,7 @@ of entities that never changes (the keypoint classes, radii, colours, the estima
 from __future__ import annotations
 
 from vo.recording import legend
+from vo.recording.ground_truth import log_raw
 from vo.recording.style import EST_COLOR, POINT_COLOR
 from vo.viz import ENTITY, KEYPOINT_CLASSES
 
@@ -35,11 +36,11 @@ def log_styles(rr, rec, *, has_ground_truth: bool, alignment: str) -> None:
                                                   media_type="text/markdown"), static=True)
 
 
-def log_statics(rr, rec, *, sequence: str, image_size, K, alignment: str, truth) -> None:
-    """Everything static, in order: properties, styling, and with ground truth (``truth.poses``) its raw path."""
-    has_gt = truth.poses is not None
+def log_statics(rr, rec, *, sequence: str, image_size, K, alignment: str, gt_poses) -> None:
+    """Everything static, in order: properties, styling, and with ``gt_poses`` (N, 4, 4) the raw ground truth."""
+    has_gt = gt_poses is not None
     send_properties(rr, rec, sequence=sequence, has_ground_truth=has_gt, image_size=image_size, K=K,
                     alignment=alignment)
     log_styles(rr, rec, has_ground_truth=has_gt, alignment=alignment)
     if has_gt:
-        truth.log_static()
+        log_raw(rr, rec, gt_poses)
