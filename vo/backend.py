@@ -251,6 +251,20 @@ class LocalBundleAdjuster:
         self.apply(mp, res)
         return res.report
 
+    def stats(self, keyframes: int) -> dict:
+        """The run's cost so far, for metrics.json: settings, calls, ms per call (median, p95, max over the
+        last 1000 calls) and per keyframe (total / ``keyframes``), observations removed, median final RMS."""
+        t = np.array([r.time_s for r in self.reports]) * 1e3
+        solved = [r for r in self.reports if r.solved]
+        q = (lambda p: round(float(np.percentile(t, p)), 2)) if t.size else (lambda p: None)
+        tot = self.totals
+        return {"window": int(self.opt.window), "every": int(self.opt.every), "fixed": int(self.opt.fixed),
+                "calls": int(tot["calls"]), "solved": int(tot["solved"]), "keyframes": int(keyframes),
+                "ba_ms_median": q(50), "ba_ms_p95": q(95), "ba_ms_max": round(float(t.max()), 2) if t.size else None,
+                "ba_ms_per_keyframe": round(1e3 * float(tot["time_s"]) / max(keyframes, 1), 2),
+                "observations_removed": int(tot["removed"]), "asynchronous": bool(self.opt.asynchronous),
+                "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
+
     def _done(self, rep: BundleReport, t0: float) -> BundleReport:
         rep.time_s = time.perf_counter() - t0
         for k, v in (("calls", 1), ("solved", int(rep.solved)), ("time_s", rep.time_s), ("removed", rep.removed)):

@@ -245,6 +245,38 @@ class Map:
             r = r[r >= 0]
             self.points[r] = s * self.points[r] @ R.T + t
 
+    def segment_start(self) -> Keyframe:
+        """The first keyframe of the newest segment."""
+        return next(kf for kf in reversed(self.keyframes) if kf.segment_start)
+
+    def rescale_segment(self, lam: float) -> Keyframe:
+        """Scale the newest segment by ``lam`` about its first keyframe's centre (its keyframes and the
+        points they observe); returns that first keyframe."""
+        start = self.segment_start()
+        C = start.T_world_cam[:3, 3].copy()
+        seg = [kf for kf in self.keyframes if kf.segment == start.segment]
+        self.apply_sim3(lam, np.eye(3), C - lam * C, keyframes=seg)
+        return start
+
+    # -- views for the loop and its sinks ------------------------------------------------------------
+    def median_depth(self, kf: Keyframe, min_points: int = 10) -> float | None:
+        """Median depth of the points ``kf`` observes in front of it, or None below ``min_points``."""
+        have = kf.pid >= 0
+        if not have.any():
+            return None
+        Xw, _ = self.point_positions(kf.pid[have])
+        Rt, c = kf.T_world_cam[:3, :3].T, kf.T_world_cam[:3, 3]
+        z = Xw @ Rt[2] + (-Rt @ c)[2]
+        return float(np.median(z[z > 0])) if (z > 0).sum() >= min_points else None
+
+    def sample_points(self, kf: Keyframe, cap: int) -> np.ndarray | None:
+        """World positions of about ``cap`` of the points ``kf`` observes (every k-th), for display."""
+        have = kf.pid[kf.pid >= 0]
+        if have.size == 0:
+            return None
+        X, _ = self.point_positions(have[:: max(1, have.size // cap)])
+        return X
+
     def memory_rows(self) -> tuple[int, int, int]:
         """(keyframes, points, features) held: what :meth:`drop_before` keeps bounded."""
         return len(self.keyframes), int(self.point_ids.size), int(sum(kf.feat_ids.size for kf in self.keyframes))

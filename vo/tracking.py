@@ -20,72 +20,25 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo.backend import BundleOptions, BundleScheduler, LocalBundleAdjuster, gauge_size
-from vo.frontend import Frontend, Matches, make_frontend
+from vo.backend import BundleScheduler, LocalBundleAdjuster, gauge_size
+from vo.first_pair import first_pair_scale, triangulate_first_pair
 from vo.fixed_lag import FixedLag
-from vo.height import HeightOptions, HeightPrior
+from vo.frontend import Frontend, Matches, make_frontend
+from vo.height import HeightPrior
 from vo.map import Map
 from vo.map_pose import MapPose
-from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _normalise, _orthonormalise, _pose, \
-    estimator_for
-from vo.scale import depth_scale, parallax_deg
-from vo.triangulation import triangulate_pair, triangulate_tracks
+from vo.motion import MotionState
+from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _orthonormalise, _pose, estimator_for
+from vo.triangulation import triangulate_tracks
+from vo.window_options import KeyframePolicy, WindowOptions
+
+__all__ = ["KeyframePolicy", "WindowOptions", "WindowedVO"]
 
 log = logging.getLogger("vo.tracking")
 log.addHandler(logging.NullHandler())
-
-
-@dataclass
-class KeyframePolicy:
-    """When a tracked frame becomes a keyframe: its median flow from the keyframe is at least
-    ``min_flow_px`` and either reaches ``flow_px``, or the map points it tracks fall below
-    ``min_tracked_ratio`` of the keyframe's, or ``max_gap`` frames passed since the keyframe."""
-
-    min_flow_px: float = 2.0
-    flow_px: float = 40.0
-    min_tracked_ratio: float = 0.6
-    max_gap: int = 20
-
-
-@dataclass
-class WindowOptions:
-    """Settings of the windowed loop beyond :class:`VOConfig`: map pose, triangulation, fixed lag."""
-
-    bundle: BundleOptions = field(default_factory=BundleOptions)
-    keyframes: KeyframePolicy = field(default_factory=KeyframePolicy)
-    min_map_points: int = 20  # map points a frame must see to be posed on the map
-    pose_outlier_px: float = 1.0  # map observations above this error after the pose refinement are outliers
-    tri_min_parallax_deg: float = 0.5  # a new point needs this ray angle between its two views
-    init_flow_px: float = 10.0  # median flow the first pair of a segment needs (it fixes map and scale)
-    init_min_points: int = 50  # ... and points it triangulates within the parallax and error bounds
-    tri_max_error_px: float = 2.0  # ... and reprojects within this in both
-    max_pending_frames: int = 60  # frames held for a segment's first pair or its height correction
-    height: HeightOptions = field(default_factory=HeightOptions)  # scale across a break (vo.height)
-
-    @staticmethod
-    def from_dict(d: dict | None) -> "WindowOptions":
-        """Options from ``{"bundle": {...}, "keyframes": {...}, field: value}`` (or ``"bundle.window"`` keys);
-        an unknown key is a ValueError naming it."""
-        o = WindowOptions()
-        for k, v in (d or {}).items():
-            head, _, tail = k.partition(".")
-            if tail or isinstance(v, dict):
-                sub = getattr(o, head, None)
-                if not isinstance(sub, (BundleOptions, KeyframePolicy, HeightOptions)):
-                    raise ValueError(f"window option {k!r}: no such group")
-                for kk, vv in ({tail: v} if tail else v).items():
-                    if not hasattr(sub, kk):
-                        raise ValueError(f"window option {head}.{kk!r} does not exist")
-                    setattr(sub, kk, type(getattr(sub, kk))(vv))
-            elif hasattr(o, k):
-                setattr(o, k, type(getattr(o, k))(v))
-            else:
-                raise ValueError(f"window option {k!r} does not exist")
-        return o
 
 
 class WindowedVO:
@@ -113,37 +66,23 @@ class WindowedVO:
                                 outlier_px=self.opt.pose_outlier_px)
         self._started = False
         self._initialised = False  # the newest segment has its first pair (a map)
-        self._T_prev = None
-        self._velocity = np.eye(4)
+        self.motion = MotionState()
         self._kf_count = 0
         self._kf_tracked = 0  # map points tracked when the keyframe was made
         self._kf_features = 0  # front-end tracks alive at the keyframe
         self._wait_for_map = None  # matches of this frame, to pose it again on the next pair's map
         self.height_corrections: list[dict] = []  # breaks rescaled to the camera height (vo.height)
-        self._median_depth = None  # median depth of the last keyframe's points (scale prior after a break)
-        self._last_baseline = 1.0
         self._kf_depth = None
         self._held = FixedLag()  # frames not yet final, in order (vo.fixed_lag)
         self.scheduler = BundleScheduler(self.backend)
 
     def backend_stats(self) -> dict:
-        """Bundle-adjustment cost of the run: calls, keyframes, ms per call (median, p95, max over the last
-        1000 calls) and per keyframe (total / keyframes), observations removed; for metrics.json."""
-        reps, tot = self.backend.reports, self.backend.totals
-        t = np.array([r.time_s for r in reps]) * 1e3
-        solved = [r for r in reps if r.solved]
-        q = (lambda p: round(float(np.percentile(t, p)), 2)) if t.size else (lambda p: None)
-        return {"kind": "window", "window": int(self.opt.bundle.window), "every": int(self.opt.bundle.every),
-                "fixed": int(self.opt.bundle.fixed), "calls": int(tot["calls"]), "solved": int(tot["solved"]),
-                "keyframes": int(self._kf_count), "ba_ms_median": q(50), "ba_ms_p95": q(95),
-                "ba_ms_max": round(float(t.max()), 2) if t.size else None,
-                "ba_ms_per_keyframe": round(1e3 * float(tot["time_s"]) / max(self._kf_count, 1), 2),
-                "observations_removed": int(tot["removed"]),
-                "asynchronous": bool(self.opt.bundle.asynchronous),
+        """Bundle-adjustment cost of the run (:meth:`vo.backend.LocalBundleAdjuster.stats`), map segments,
+        breaks rescaled to the camera height and the loop's waits for solves; for metrics.json."""
+        return {"kind": "window", **self.backend.stats(self._kf_count),
                 "segments": int(self.map.last.segment + 1) if self.map.last is not None else 0,
                 "height_corrections": list(self.height_corrections),
-                "wait_ms_total": round(1e3 * float(sum(self.scheduler.wait_s)), 2),
-                "final_rms_px_median": round(float(np.median([r.final_rms_px for r in solved])), 3) if solved else None}
+                "wait_ms_total": round(1e3 * float(sum(self.scheduler.wait_s)), 2)}
 
     def window_keyframes(self) -> list[tuple[int, np.ndarray]]:
         """(frame index, 4x4 ``T_world_cam``) of the keyframes in the backend's current window, oldest
@@ -174,7 +113,7 @@ class WindowedVO:
         win = self.map.window(self.opt.bundle.window)
         if not final and win and (not self._initialised or self.height.pending):
             # frames of a segment without its first pair, or waiting for its height correction, wait too
-            start = self._segment_start()
+            start = self.map.segment_start()
             limit = min(limit, start.id)
         if not final:
             limit = min(limit, self._held.wait_limit(self.opt.max_pending_frames))
@@ -228,9 +167,7 @@ class WindowedVO:
 
     def _finish(self, res: FrameResult, t0: float, m: Matches | None = None) -> FrameResult:
         res.T_world_cam = _orthonormalise(res.T_world_cam)
-        if self._T_prev is not None:
-            self._velocity = _inv(self._T_prev) @ res.T_world_cam
-        self._T_prev = res.T_world_cam
+        self.motion.advance(res.T_world_cam)
         # matches kept to pose the frame again: it waits for its segment's first pair, or for the next map
         keep = m if (not self._initialised and res.status == "low_parallax") else self._wait_for_map
         self._wait_for_map = None
@@ -264,8 +201,8 @@ class WindowedVO:
     def _degrade(self, res: FrameResult, why: str, restart: bool = True) -> FrameResult:
         """Constant velocity; with ``restart`` the keyframe restarts here, in a new map segment."""
         res.status, res.message = "failed", why
-        res.T_world_cam = self._T_prev @ self._velocity
-        res.scale = self._last_baseline
+        res.T_world_cam = self.motion.guess()
+        res.scale = self.motion.baseline
         if restart:
             try:
                 self.frontend.accept(None)
@@ -301,11 +238,8 @@ class WindowedVO:
             res.message = f"{why}, waiting for the first pair"
             self.frontend.skip()
             return res
-        inl = np.flatnonzero(est.inliers)
-        t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        X, d1, d2 = triangulate_pair(est.R, t, _normalise(m.ref[inl], self.K), _normalise(m.cur[inl], self.K))
-        good = (d1 > 0) & (d2 > 0) & np.isfinite(X).all(axis=1)
-        good &= parallax_deg(X, est.R, t) >= self.opt.tri_min_parallax_deg
+        pair = triangulate_first_pair(est, m, self.K, self.opt.tri_min_parallax_deg)
+        good = pair.good
         if good.sum() < self.opt.init_min_points:
             why = f"{good.sum()} points of >= {self.opt.tri_min_parallax_deg} deg < {self.opt.init_min_points}"
             if kf.segment > 0:
@@ -314,21 +248,14 @@ class WindowedVO:
             res.message = f"low parallax ({why}), waiting for the first pair"
             self.frontend.skip()
             return res
-        s, measured = 1.0, True
-        if self.cfg.scale == "depth":
-            sd = depth_scale(self._kf_depth, m.ref[inl][good], X[good])
-            s, measured = (sd, True) if sd is not None else (self._last_baseline, False)
-        elif kf.segment > 0:  # after a break: keep the scene's median depth
-            med = float(np.median(X[good, 2])) if good.sum() >= 10 else None
-            if self._median_depth is not None and med:
-                s, measured = self._median_depth / med, False
-            else:
-                s, measured = self._last_baseline, False
+        s, measured = first_pair_scale(pair, m, self.cfg.scale, kf.segment, self._kf_depth, self.motion.median_depth,
+                                       self.motion.baseline)
+        inl, t = pair.inl, pair.t
         T_cur_kf = _pose(est.R, s * t)
         res.T_world_cam = kf.T_world_cam @ _inv(T_cur_kf)
         res.status, res.keyframe, res.scale, res.scale_measured = "ok", True, s, measured
         res.message = "first pair" if kf.segment == 0 else "first pair after a break (scale from the scene depth)"
-        self._last_baseline = s
+        self.motion.baseline = s
         self.frontend.accept(est.inliers)
         self._kf_features = len(self.frontend.current_keypoints())
         new = self.map.add_keyframe(res.index, res.T_world_cam, ref_ids=m.ref_ids[inl], ref_uv=m.ref[inl],
@@ -337,7 +264,7 @@ class WindowedVO:
         self._kf_count += 1
         npts = self._triangulate_new()
         self._kf_tracked = npts
-        res.points_world = self._points_of(new)
+        res.points_world = self.map.sample_points(new, self.cfg.max_points_world)
         # frames that waited for this pair: posed on its map, still relative to the first keyframe
         def pose(h):
             T = self._map_pose(h.matches, None, h.res.T_world_cam, kf)
@@ -360,8 +287,8 @@ class WindowedVO:
             self._held.forget_matches()  # frames that waited on the keyframe keep their guesses
             return self._degrade(res, f"map lost, no first pair from frame {self.map.last.frame} ({why}; {len(m)} "
                                       f"of {self._kf_features} tracks left): constant velocity, a new keyframe here")
-        res.status, res.T_world_cam = "failed", self._T_prev @ self._velocity
-        res.scale = self._last_baseline
+        res.status, res.T_world_cam = "failed", self.motion.guess()
+        res.scale = self.motion.baseline
         res.message = f"map lost, no first pair yet ({why}): constant velocity, waiting for the next pair"
         self._wait_for_map = m
         self.frontend.skip()
@@ -377,7 +304,7 @@ class WindowedVO:
         if est.success:
             self._stats(res, est, m)
         why = self._usable(est, m)
-        pose = self._map_pose(m, est if est.success else None, self._T_prev @ self._velocity)
+        pose = self._map_pose(m, est if est.success else None, self.motion.guess())
         if pose is None:
             if why is not None and why not in ("no motion", "pure rotation"):
                 return self._degrade(res, why)
@@ -416,8 +343,7 @@ class WindowedVO:
     def _wants_keyframe(self, res: FrameResult, est: PoseEstimate, m: Matches, why: str | None, n_map: int) -> bool:
         """:class:`KeyframePolicy` for a frame posed on ``n_map`` map points (``why``: the two-view verdict)."""
         kp = self.opt.keyframes
-        want = (res.median_flow >= kp.flow_px or n_map < kp.min_tracked_ratio * self._kf_tracked
-                or res.index - self.map.last.frame >= kp.max_gap)
+        want = kp.wants(res.median_flow, n_map, self._kf_tracked, res.index - self.map.last.frame)
         return (why is None and res.median_flow >= kp.min_flow_px and want) or \
             (why == "pure rotation" and (want or self._rotation_keyframe(est, m)))
 
@@ -490,13 +416,13 @@ class WindowedVO:
             self.height.observe(new.T_world_cam, self.map.points)
         pts = new.pid[new.pid >= 0]
         self._kf_tracked = int(pts.size)
-        res.points_world = self._points_of(new)
+        res.points_world = self.map.sample_points(new, self.cfg.max_points_world)
         res.message = res.message or f"keyframe ({pts.size} map points)"
 
     def _correct_height(self, res: FrameResult) -> None:
         """While a break waits for its height correction: measure this frame's height on the new map, and
         rescale the segment once enough agree (or give up after ``max_pending_frames`` held frames)."""
-        start = self._segment_start()
+        start = self.map.segment_start()
         lam = self.height.observe(res.T_world_cam, self.map.points)
         if lam is not None:
             T_start_cur = _inv(start.T_world_cam) @ res.T_world_cam
@@ -509,25 +435,14 @@ class WindowedVO:
             self.height.give_up()
             log.info("frame %d: no camera height after the break; the scene-depth prior stays", res.index)
 
-    def _segment_start(self):
-        return next(kf for kf in reversed(self.map.keyframes) if kf.segment_start)
-
     def _rescale_segment(self, lam: float) -> None:
-        """Scale the newest segment by ``lam`` about its first keyframe's centre: its keyframes, their points,
-        the frames held relative to them and the loop's motion state."""
-        start = self._segment_start()
+        """Scale the newest segment by ``lam`` about its first keyframe's centre (:meth:`Map.rescale_segment`),
+        with the frames held relative to its keyframes and the loop's motion state."""
+        start = self.map.segment_start()
         C = start.T_world_cam[:3, 3].copy()
-        seg = [kf for kf in self.map.keyframes if kf.segment == start.segment]
-        self.map.apply_sim3(lam, np.eye(3), C - lam * C, keyframes=seg)
+        self.map.rescale_segment(lam)
         self._held.rescale(lam, start.id)
-        if self._T_prev is not None:
-            self._T_prev = self._T_prev.copy()
-            self._T_prev[:3, 3] = C + lam * (self._T_prev[:3, 3] - C)
-        self._velocity = self._velocity.copy()
-        self._velocity[:3, 3] *= lam
-        self._last_baseline *= lam
-        if self._median_depth is not None:
-            self._median_depth *= lam
+        self.motion.rescale(lam, C)
         self.height_corrections.append({"segment_start_frame": int(start.frame), "factor": round(float(lam), 6)})
         log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
 
@@ -537,19 +452,7 @@ class WindowedVO:
         triangulate_tracks(self.map, self.K, len(self.map.window(self.opt.bundle.window)),
                            min_parallax_deg=self.opt.tri_min_parallax_deg, max_error_px=self.opt.tri_max_error_px)
         new = self.map.last
-        have = new.pid >= 0
-        if have.any():
-            Xw, _ = self.map.point_positions(new.pid[have])
-            Tb = _inv(new.T_world_cam)
-            z = Xw @ Tb[2, :3] + Tb[2, 3]
-            if (z > 0).sum() >= 10:
-                self._median_depth = float(np.median(z[z > 0]))
-        return int(have.sum())
-
-    def _points_of(self, kf, cap: int | None = None) -> np.ndarray | None:
-        cap = cap or self.cfg.max_points_world
-        have = kf.pid[kf.pid >= 0]
-        if have.size == 0:
-            return None
-        X, _ = self.map.point_positions(have[:: max(1, have.size // cap)])
-        return X
+        z = self.map.median_depth(new)
+        if z is not None:
+            self.motion.median_depth = z
+        return int((new.pid >= 0).sum())
