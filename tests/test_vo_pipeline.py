@@ -510,9 +510,30 @@ def test_run_warm_up_prints_one_line_when_kernels_compile_and_none_when_cached(m
 
     kernels = [make("vo.fake_kernels", 1), make("ransac.fake_kernels", 2)]
     monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg: [k(1) for k in kernels] and 0.0)
-    runner._warm_up(None, False)
+    cfg = vo.pipeline.VOConfig(backend="none")
+    assert runner._warm_up(cfg, False) == (0.0, None)
     first = capsys.readouterr().err
-    runner._warm_up(None, False)  # compiled now: nothing to say
+    runner._warm_up(cfg, False)  # compiled now: nothing to say
     second = capsys.readouterr().err
     assert first.count("compiling numba kernels") == 1 and first.count("\n") == 1, first
     assert second == ""
+
+
+def test_run_warm_up_leaves_the_window_solves_for_after_frame_0(monkeypatch, tmp_path):
+    """With the window backend, vo run's warm-up before the loop leaves out the window solve (not the pose on the
+    map); the loop compiles it once the first pose is written (the frames up to it need none of it), outside
+    its timed part."""
+    import vo.bundle_lm
+    import vo.pipeline
+    from vo import runner
+    from vo.pipeline import VOConfig
+
+    seen = []
+    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg: seen.append(cfg.backend) or 0.0)
+    monkeypatch.setattr(vo.bundle_lm, "warm_up_pose", lambda: seen.append("pose"))
+    monkeypatch.setattr(vo.bundle_lm, "warm_up_window", lambda: seen.append("window"))
+    seconds, rest = runner._warm_up(VOConfig(backend="window"), False)
+    assert seen == ["none", "pose"] and seconds >= 0.0 and callable(rest)
+    assert rest() >= 0.0 and seen == ["none", "pose", "window"]
+    seen.clear()
+    assert runner._warm_up(VOConfig(backend="none"), False)[1] is None and seen == ["none"]

@@ -481,8 +481,7 @@ def refine_pose(R, t, X, uv, fx, fy, cx, cy, loss_px, max_iterations, function_t
     return it, cost0, cost
 
 
-def warm_up() -> None:
-    """Compile (or load from the cache) both solves on a tiny problem, so no frame of a run waits for it."""
+def _warm_problem():
     rng = np.random.default_rng(0)
     X = np.c_[rng.uniform(-2, 2, 12), rng.uniform(-1, 1, 12), rng.uniform(4, 8, 12)]
     R = np.repeat(np.eye(3)[None], 3, axis=0)
@@ -490,7 +489,25 @@ def warm_up() -> None:
     cam, pt = np.repeat(np.arange(3), 12), np.tile(np.arange(12), 3)
     Xc = X[pt] + t[cam]
     uv = 100.0 * Xc[:, :2] / Xc[:, 2:] + 50.0
+    return R, t, X, cam, pt, uv
+
+
+def warm_up_window() -> None:
+    """Compile (or load from the cache) the window solve on a tiny problem."""
+    R, t, X, cam, pt, uv = _warm_problem()
     solve_window(R, t, X.copy(), cam, pt, uv, np.ones(cam.size, dtype=np.bool_), 1, 100.0, 100.0, 50.0, 50.0,
                  1.0, 2, 1e-6)
+
+
+def warm_up_pose() -> None:
+    """Compile (or load from the cache) the pose on the map (pose-only refinement, reprojection errors)."""
+    R, t, X, cam, pt, uv = _warm_problem()
     refine_pose(np.eye(3), np.zeros(3), X, uv[:12], 100.0, 100.0, 50.0, 50.0, 1.0, 2, 1e-6)
     reprojection(R, t, X[pt], cam, uv, 100.0, 100.0, 50.0, 50.0)
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both solves on a tiny problem, so no frame of a run waits for it:
+    :func:`warm_up_window` and :func:`warm_up_pose`."""
+    warm_up_window()
+    warm_up_pose()

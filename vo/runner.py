@@ -310,7 +310,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     cv_threads_before = cv2.getNumThreads()
     if cfg.cv_threads is not None:
         cv2.setNumThreads(int(cfg.cv_threads))
-    warmup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
+    # numba kernels compile (or load from cache) outside the timed loop; the window solve only once the first
+    # pose is written (the frames up to it need none of it)
+    warmup_s, warm_rest = _warm_up(cfg, progress)
     bar = _Progress(n, progress)
     stats = MetricsSink(bar)
     sinks = [traj, stats] + ([rec] if rec is not None else [])
@@ -351,6 +353,13 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 emit(rr, *held.pop(rr.index))
             if not held_now:
                 emit(r, img, i, ref)
+            if warm_rest is not None and traj.poses:  # the rest of the warm-up once the first pose is
+                # written (none of the frames before needed it), outside the loop's time
+                dt = warm_rest()
+                warm_rest = None
+                warmup_s += dt
+                startup_s += dt
+                t_start += dt
             bar.update(i + 1, stats.failed)
     except KeyboardInterrupt:
         interrupted = True
@@ -367,6 +376,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             write_error = exc
         except Exception as exc:  # never lose what was written because of this
             print(f"warning: could not write held frames: {exc}", file=sys.stderr)
+        if warm_rest is not None:  # no pose was written: nothing needs the window solves compiled now
+            warm_rest.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
         elapsed = time.perf_counter() - t_start
         cv2.setNumThreads(cv_threads_before)
@@ -440,30 +451,68 @@ def _why(exc: OSError) -> str:
     return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
 
 
-#: seconds `vo run` spends compiling on an empty cache before its first pose, on 2 cores (ransac's kernels,
-#: the window solves, the track alignment; measured by scripts/bench_cold_start.py --only-vo)
+#: seconds `vo run` spends compiling on an empty cache, on 2 cores (ransac's kernels, the pose on the map and
+#: the track alignment before its first pose; the window solve after it, before the next frame); measured by
+#: scripts/bench_cold_start.py --only-vo; only quoted in the notice
 VO_COLD_COMPILE_S = 45
+VO_COLD_AFTER_FIRST_S = 18
 
 
-def _warm_up(cfg, progress: bool) -> float:
-    """:func:`vo.pipeline.warm_up`, with one line on stderr when a numba kernel of ransac or vo has to compile
-    (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm start).
-    Printed with --quiet too: it is neither the progress bar nor the summary."""
+def _warm_up(cfg, progress: bool):
+    """(seconds, rest): :func:`vo.pipeline.warm_up` without the window backend's window solve, and ``rest``,
+    None or a callable that compiles (or loads) that solve and returns its seconds (``rest.cancel()`` instead: not
+    needed); the loop calls it once its first pose is written (the frames up to it need none of them; a solve
+    that comes first compiles where it runs). One line on stderr when a numba kernel of ransac or vo has to
+    compile (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm
+    start). Printed with --quiet too: it is neither the progress bar nor the summary."""
     from ransac._numba_cache import announce_compiles
+    from vo.pipeline import resolve_backend as rb
     from vo.pipeline import warm_up
 
+    window = rb(cfg) == "window"
+
     def notice():
-        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s; "
-              "cached afterwards) ...", file=sys.stderr, flush=True)
+        when = f", ~{VO_COLD_AFTER_FIRST_S} s of it after the first pose" if window else ""
+        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s"
+              f"{when}; cached afterwards) ...", file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
-    try:
-        return warm_up(cfg)
-    finally:
-        if listener is not None:
+
+    registered = [listener is not None]
+
+    def _unregister():
+        if registered[0]:
+            registered[0] = False
             from numba.core import event
 
             event.unregister("numba:compile", listener)
+
+    if not window:
+        try:
+            return warm_up(cfg), None
+        finally:
+            _unregister()
+    from vo.bundle_lm import warm_up_pose, warm_up_window
+
+    try:
+        t0 = time.perf_counter()
+        warm_up(replace(cfg, backend="none"))
+        warm_up_pose()  # tracking on the map needs it before the first pose
+        seconds = time.perf_counter() - t0
+    except BaseException:
+        _unregister()
+        raise
+
+    def rest() -> float:
+        t0 = time.perf_counter()
+        try:
+            warm_up_window()
+        finally:
+            _unregister()
+        return time.perf_counter() - t0
+
+    rest.cancel = _unregister
+    return seconds, rest
 
 
 def resolve_backend(cfg) -> str:
