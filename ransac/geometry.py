@@ -110,7 +110,7 @@ def sampson_distance(F, x1, x2) -> np.ndarray:
     return d[0] if single else d
 
 
-@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "arcp", "nsz"})
+@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "arcp", "nsz"}, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _score_one(f0, f1, f2, f3, f4, f5, f6, f7, f8, u1, v1, u2, v2, t2):
     """MSAC sum and inlier count of one model over structure-of-arrays points (branch-free: SIMD)."""
     acc = 0.0
@@ -219,13 +219,13 @@ def rotation_inliers_kernel(Rs, x1n, x2n, threshold):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _det3(A):
     return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
             + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
-@nb.njit(cache=True, nogil=True, fastmath={"contract"})
+@nb.njit(cache=True, nogil=True, fastmath={"contract"}, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _mm3(A, B):
     """The 3x3 product A @ B as scalar loops (numba's ``@`` goes through BLAS and its linalg layer, which
     compile slowly). Each entry accumulates from 0.0 in k order with fused multiply-adds: the same bits as
@@ -240,7 +240,7 @@ def _mm3(A, B):
     return C
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _cross3(a, b):
     """np.cross of two 3-vectors (same formula as numba's, without its shape checks)."""
     out = np.empty(3)
@@ -250,7 +250,7 @@ def _cross3(a, b):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _set3(G, k, M):
     """G[k] = M for a 3x3 M, element by element (an array assignment compiles numba's shape-mismatch error
     message, string formatting included)."""
@@ -259,7 +259,7 @@ def _set3(G, k, M):
             G[k, i, j] = M[i, j]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _sumsq3(A):
     """np.sum(A * A) of a 3x3 matrix, in the same (row-major) order."""
     acc = 0.0
@@ -435,7 +435,7 @@ def _cheirality_votes(R, t, x1n, x2n):
     return votes, count, front
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _parallax_sin2(R, u1, v1, u2, v2):
     """sin^2 of the angle between ray 1 a = (u1, v1, 1) and ray 2 b = R^T (u2, v2, 1): |a x b|^2 / (|a| |b|)^2."""
     b0 = R[0, 0] * u2 + R[1, 0] * v2 + R[2, 0]
@@ -447,7 +447,7 @@ def _parallax_sin2(R, u1, v1, u2, v2):
     return (q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def sampson_terms(E, u1, v1, u2, v2):
     """(e, den) of one correspondence: e = x2^T E x1 and den = (E x1)_0^2 + (E x1)_1^2 + (E^T x2)_0^2 +
     (E^T x2)_1^2, so the Sampson distance is |e| / sqrt(den) (compiled helper of the fused kernels)."""

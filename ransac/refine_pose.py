@@ -184,7 +184,7 @@ def _normal_kernel(E, G, x1, x2, s2, code, pw):
     return H, g
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _skew_nb(v):
     S = np.zeros((3, 3))
     S[0, 1] = -v[2]
@@ -196,7 +196,7 @@ def _skew_nb(v):
     return S
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _exp_nb(w):
     theta = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     W = _skew_nb(w)
@@ -214,7 +214,7 @@ def _exp_nb(w):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _basis_nb(t):
     k = 0
     if abs(t[1]) < abs(t[k]):
@@ -231,7 +231,7 @@ def _basis_nb(t):
     return b1, b2
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _solve_spd(A, g):
     """x with A x = g for a symmetric positive definite 5x5 A (Cholesky); ok False if not SPD."""
     n = A.shape[0]

@@ -31,7 +31,7 @@ _FM = {"reassoc", "contract", "arcp", "nsz"}
 _BLOCK = 512
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy", inline="always")
+@numba.njit(cache=True, fastmath=_FM, error_model="numpy", inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _res2(h, g, x1, y1, x2, y2, mode):
     """Squared residual of one correspondence; h, g: H and H^-1 flattened (see the module docstring)."""
     if mode == 0:

@@ -50,7 +50,7 @@ def _score_kernel(P, X, t2, msac, cost, count):
             cost[m] = -float(count[m])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _weighted_scatter(x, w):
     """Weighted centroid c (3,), scatter sum_i w_i (x_i - c)(x_i - c)^T and the number of rows with w > 0.
 

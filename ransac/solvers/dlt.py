@@ -230,7 +230,7 @@ def _hartley_2d(x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --------------------------------------------------------------------------- fused minimal solver
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _normalise4(p, off, out):
     """Hartley-normalise the 4 points p[k, off:off+2] into out (4, 2); returns (cx, cy, s)."""
     cx = 0.25 * (p[0, off] + p[1, off] + p[2, off] + p[3, off])
@@ -246,12 +246,12 @@ def _normalise4(p, off, out):
     return cx, cy, s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _tri(x, a, b, c):
     return (x[b, 0] - x[a, 0]) * (x[c, 1] - x[a, 1]) - (x[b, 1] - x[a, 1]) * (x[c, 0] - x[a, 0])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _sample_ok(u, v, eps):
     """Same rule as :func:`four_point_sample_ok` for one pair of normalised 4-point sets."""
     sign = 0.0
@@ -273,7 +273,7 @@ def _sample_ok(u, v, eps):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _basis(x, A):
     """A (3, 3) = [p1 p2 p3] diag(lam) with [p1 p2 p3] lam = p4 (homogeneous points of x (4, 2))."""
     # columns p_k = (x_k, y_k, 1); solve by Cramer's rule with the adjugate
@@ -299,7 +299,7 @@ def _basis(x, A):
     A[2, 2] = l2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _adj3(a, out):
     out[0, 0] = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     out[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]

@@ -139,7 +139,7 @@ def eight_point_fundamental(x1, x2, weights=None) -> np.ndarray | None:
 # ----------------------------------------------------------------------------------------------------------
 # batched minimal solver, numba
 # ----------------------------------------------------------------------------------------------------------
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _nullspace_gj(A, tol):
     """Null space of an (r, c) matrix (r < c, full row rank expected) by Gauss-Jordan with full pivoting.
 
@@ -201,7 +201,7 @@ def _nullspace_gj(A, tol):
     return basis, True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _hartley_sample(x, idx, out):
     """Hartley-normalise the rows x[idx] into out (k, 2); returns (s, cx, cy) of T = [[s,0,-s cx],[0,s,-s cy],[0,0,1]]."""
     k = idx.shape[0]
@@ -225,7 +225,7 @@ def _hartley_sample(x, idx, out):
     return s, cx, cy
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _epipolar_rows(p1, p2, A):
     for i in range(p1.shape[0]):
         u1 = p1[i, 0]
@@ -243,7 +243,7 @@ def _epipolar_rows(p1, p2, A):
         A[i, 8] = 1.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _denormalise(Mn, s1, c1x, c1y, s2, c2x, c2y):
     """T2^T Mn T1 for the Hartley similarities T = [[s,0,-s cx],[0,s,-s cy],[0,0,1]]."""
     # (Mn T1): columns 0, 1 scaled by s1; column 2 = Mn[:, 2] - s1 (cx Mn[:, 0] + cy Mn[:, 1])
@@ -261,7 +261,7 @@ def _denormalise(Mn, s1, c1x, c1y, s2, c2x, c2y):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _sym3_eig(A):
     """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations (no LAPACK call).
 
@@ -323,13 +323,13 @@ def _sym3_eig(A):
     return w, Vs
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _lt_nan_last(a, b):
     """numba's (and NumPy's) sort order of floats: a < b, NaN after everything."""
     return a < b or (np.isnan(b) and not np.isnan(a))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _mv(M, V, k):
     """M @ V[:, k] for 3x3 arrays (no BLAS call)."""
     out = np.empty(3)
@@ -338,7 +338,7 @@ def _mv(M, V, k):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _project3(M, essential, out):
     """Write into out the projection of M onto the essential manifold (singular values (1, 1, 0)/sqrt2) or,
     if not essential, onto rank 2 (unit Frobenius norm). Uses the eigenvectors of M^T M; False if rank < 2.

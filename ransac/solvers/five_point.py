@@ -50,7 +50,7 @@ _GN_ITERS = 6
 _EXACT_REL_RESIDUAL = 1e-12  # relative residual of the reduced cubics regarded as exact (no polish)  # Gauss-Newton polish steps at most (each kept only if it lowers the residual)  # relative pivot of the 10x10 elimination below which the sample is rejected
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _null_basis(x1, x2, idx, basis, M, V, beta):
     """Orthonormal basis (4, 9) of the null space of the 5x9 system by Householder QR of its transpose.
 
@@ -128,7 +128,7 @@ def _orthogonal_mixes():
 _MIX = _orthogonal_mixes()
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _mix_basis(basis, k, scratch):
     """basis <- _MIX[k] @ basis0, where basis0 = _MIX[k_prev]^T @ basis is recovered from scratch[:4]."""
     # scratch (9, 5): columns 0..3 keep the original QR basis (stored on first use, k == 1)
@@ -144,7 +144,7 @@ def _mix_basis(basis, k, scratch):
             basis[i, j] = v
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _constraint_matrix(basis, A):
     """The ten cubic constraints (rows of A (10, 20), Nistér's monomial order) for E = xX + yY + zZ + W."""
     # E[i, j] as a degree-1 polynomial [x, y, z, 1] coefficients
@@ -198,7 +198,7 @@ def _constraint_matrix(basis, A):
                 row[_T21[p, q]] += minor[p] * Ep[0, j, q]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _gauss_jordan(A):
     """Reduce the first 10 columns of A (10, 20) to the identity (partial pivoting, rows scaled to max 1).
 
@@ -239,7 +239,7 @@ def _gauss_jordan(A):
     return minpiv
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _pmul_acc(a, b, sign, out):
     """out += sign * a * b (polynomials, low degree first)."""
     for i in range(a.shape[0]):
@@ -248,7 +248,7 @@ def _pmul_acc(a, b, sign, out):
             out[i + j] += ai * b[j]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _bmatrix(G, Bx, By, Bc):
     """The rows k = e4 - z e5, l = e6 - z e7, m = e8 - z e9 of the reduced system as polynomials in z.
 
@@ -272,7 +272,7 @@ def _bmatrix(G, Bx, By, Bc):
         Bc[r, 4] = -G[b, 16]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _det_poly(Bx, By, Bc, w, n):
     """n = det [[Bx0 By0 Bc0], [Bx1 By1 Bc1], [Bx2 By2 Bc2]], degree 10 (11 coefficients); w (3, 8) scratch."""
     w[:] = 0.0
@@ -291,7 +291,7 @@ def _det_poly(Bx, By, Bc, w, n):
     _pmul_acc(Bc[0], p3, 1.0, n)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _eval_row(Bx, By, Bc, r, z, rev):
     """Row r of B at z (rev False) or, for rev True and u = 1/z, row r of u^4 B(1/u) (same null vector)."""
     if not rev:
@@ -316,7 +316,7 @@ def _eval_row(Bx, By, Bc, r, z, rev):
     return x * u, y * u, c
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _monomials(x, y, z, mon, deriv):
     """Values (row 0) and, if deriv, x-, y-, z-derivatives (rows 1-3) of the 20 monomials in Nistér's order."""
     x2 = x * x
@@ -386,7 +386,7 @@ def _monomials(x, y, z, mon, deriv):
     d[18] = 1.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _residual(G, mon, full=False):
     """Max over the ten reduced cubics f_r = mon_r + sum_c G[r, c] mon_c of |f_r| / (sum of |terms|): the
     relative residual, about 1e-15..1e-12 at an exact root (rounding), row 0 of mon = monomial values."""
@@ -404,7 +404,7 @@ def _residual(G, mon, full=False):
     return res
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _refine_xyz(G, x, y, z, mon, full=False):
     """Gauss-Newton on the ten reduced cubics (least squares by modified Gram-Schmidt on [J | -f]);
     at most _GN_ITERS steps, returns the iterate with the smallest residual. mon: (8, 20) scratch.
@@ -487,7 +487,7 @@ def _refine_xyz(G, x, y, z, mon, full=False):
     return bx, by, bz
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _make_work():
     return (np.empty((4, 9)), np.empty((9, 5)), np.empty((5, 9)), np.empty(5), np.empty((10, 20)),
             np.empty((3, 4)), np.empty((3, 4)), np.empty((3, 5)), np.empty((3, 8)), np.empty(11),
@@ -601,7 +601,7 @@ def _solve_sample(x1, x2, idx, out, m, work):
     return m
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _epipolar_residual(x1, x2, idx, E):
     """max |x2^T E x1| over the sample's correspondences."""
     r = 0.0
@@ -624,7 +624,7 @@ _MON_S = [(3, 0, 0), (2, 1, 0), (2, 0, 1), (1, 2, 0), (1, 1, 1), (1, 0, 2), (0, 
 _PERM_S = np.array([_I3[m] for m in _MON_S], dtype=np.int64)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _solve_action_matrix(x1, x2, idx, basis, out, m, A):
     """Fallback for ill-conditioned samples: eigen-decomposition of the 10x10 action matrix of x."""
     _constraint_matrix(basis, A)  # kept unreduced: the polish runs on it
@@ -679,7 +679,7 @@ def _solve_action_matrix(x1, x2, idx, basis, out, m, A):
     return m
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _essential_residual(E):
     """max(|det E|, max |2 E E^T E - tr(E E^T) E|) for a unit-norm E."""
     det = (E[0, 0] * (E[1, 1] * E[2, 2] - E[1, 2] * E[2, 1]) - E[0, 1] * (E[1, 0] * E[2, 2] - E[1, 2] * E[2, 0])
@@ -701,7 +701,7 @@ def _essential_residual(E):
     return res
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _project_essential(E):
     """E <- U diag(1, 1, 0) V^T / sqrt(2) in place (3x3 Jacobi eigen-solve); False if E has rank < 2."""
     M = E.copy()
