@@ -10,7 +10,8 @@ outliers, 1 px noise) and for a second call on another problem (the steady state
     python scripts/bench_cold_start.py --warm 3        # cold once, three warm runs
     python scripts/bench_cold_start.py --profile       # plus per-kernel compile time (cold run)
     python scripts/bench_cold_start.py --vo            # also `python -m vo run --max-frames 5 --no-rerun -q`:
-                                                       # seconds until its first pose is written, cold and warm
+                                                       # seconds (wall; CPU from /proc) until its first pose is
+                                                       # written, cold and warm
 
 Per-kernel compile time comes from numba's ``numba:compile`` events (fired on a cache miss only): "self" is
 a kernel's own time, without the kernels it compiled while typing its callers' calls. The count of
@@ -130,18 +131,30 @@ def run_vo(cache_dir: str, out_dir: str) -> dict:
     cmd = [sys.executable, "-m", "vo", "run", "--max-frames", "5", "--no-rerun", "-q", "--out", out_dir]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = None
+    first = first_cpu = None
     while p.poll() is None:
         if first is None and traj.exists() and traj.stat().st_size > 0:
             with open(traj) as f:
                 if any(line.strip() and not line.startswith("#") for line in f):
                     first = time.perf_counter() - t0
+                    first_cpu = _cpu_s(p.pid)
         time.sleep(0.05)
     total = time.perf_counter() - t0
     out, err = p.communicate()
     if first is None and traj.exists():
         first = total  # written (and closed) at the end only
-    return {"first_pose_s": first, "total_s": total, "rc": p.returncode, "stderr": err.strip()}
+    return {"first_pose_s": first, "first_pose_cpu_s": first_cpu, "total_s": total, "rc": p.returncode,
+            "stderr": err.strip()}
+
+
+def _cpu_s(pid: int):
+    """CPU seconds (user + system) the process ``pid`` used so far, its threads included; None where
+    /proc cannot tell."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def library(args, report):
@@ -207,9 +220,11 @@ def main():
             vc = run_vo(cache, out_dir)
             vw = run_vo(cache, out_dir)
         report["vo"] = {"cold": vc, "warm": vw}
-        print(f"\nvo run --max-frames 5 --no-rerun -q: first pose cold {vc['first_pose_s']:.1f} s (whole run "
-              f"{vc['total_s']:.1f} s, rc {vc['rc']}), warm {vw['first_pose_s']:.1f} s (whole run "
-              f"{vw['total_s']:.1f} s)")
+        cpu = [f" ({v['first_pose_cpu_s']:.1f} s CPU)" if v["first_pose_cpu_s"] is not None else ""
+               for v in (vc, vw)]
+        print(f"\nvo run --max-frames 5 --no-rerun -q: first pose cold {vc['first_pose_s']:.1f} s{cpu[0]} "
+              f"(whole run {vc['total_s']:.1f} s, rc {vc['rc']}), warm {vw['first_pose_s']:.1f} s{cpu[1]} "
+              f"(whole run {vw['total_s']:.1f} s)")
         if vc["stderr"]:
             print("  vo run stderr (cold):", vc["stderr"].replace("\n", "\n    "))
     if args.json:
