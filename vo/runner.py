@@ -451,11 +451,12 @@ def _why(exc: OSError) -> str:
     return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
 
 
-#: seconds `vo run` spends compiling on an empty cache, on 2 cores (ransac's kernels, the pose on the map and
-#: the track alignment before its first pose; the window solve after it, before the next frame); measured by
-#: scripts/bench_cold_start.py --only-vo; only quoted in the notice
-VO_COLD_COMPILE_S = 45
-VO_COLD_AFTER_FIRST_S = 18
+#: seconds `vo run` spends compiling on an empty cache on 2 cores (CPU seconds; the wall clock is that or more):
+#: before its first pose (ransac's kernels, the pose on the map, the track alignment; scripts/bench_cold_start.py
+#: --only-vo) and, with the window backend, after it (the window solve, before the next frame:
+#: vo.bundle_lm.warm_up_window on an empty cache); only quoted in the notice
+VO_COLD_COMPILE_S = 40
+VO_COLD_AFTER_FIRST_S = 8
 
 
 def _warm_up(cfg, progress: bool):
@@ -472,9 +473,9 @@ def _warm_up(cfg, progress: bool):
     window = rb(cfg) == "window"
 
     def notice():
-        when = f", ~{VO_COLD_AFTER_FIRST_S} s of it after the first pose" if window else ""
-        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s"
-              f"{when}; cached afterwards) ...", file=sys.stderr, flush=True)
+        after = f" and ~{VO_COLD_AFTER_FIRST_S} s after it" if window else ""
+        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s "
+              f"before the first pose{after}; cached afterwards) ...", file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
 
