@@ -255,9 +255,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     early (a truncated video) stops the run there: the outputs hold the frames done, then VOError.
 
     ``t_command`` (``time.perf_counter()`` when the command began; default: this call) starts the wall clock:
-    metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (until the
-    first frame: opening the input and the recording, and ``warmup_s`` of numba warm-up) and ``elapsed_s`` /
-    ``fps`` (the frame loop alone).
+    metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (opening
+    the input and the recording, and ``warmup_s`` of numba warm-up, whose window-solve part runs once the first
+    pose is written) and ``elapsed_s`` / ``fps`` (the frame loop alone, without that part).
     """
     t0_wall = time.perf_counter() if t_command is None else float(t_command)
     from concurrent.futures import ThreadPoolExecutor
