@@ -255,9 +255,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     early (a truncated video) stops the run there: the outputs hold the frames done, then VOError.
 
     ``t_command`` (``time.perf_counter()`` when the command began; default: this call) starts the wall clock:
-    metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (until the
-    first frame: opening the input and the recording, and ``warmup_s`` of numba warm-up) and ``elapsed_s`` /
-    ``fps`` (the frame loop alone).
+    metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (opening
+    the input and the recording, and ``warmup_s`` of numba warm-up, whose window-solve part runs once the first
+    pose is written) and ``elapsed_s`` / ``fps`` (the frame loop alone, without that part).
     """
     t0_wall = time.perf_counter() if t_command is None else float(t_command)
     from concurrent.futures import ThreadPoolExecutor
@@ -310,7 +310,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     cv_threads_before = cv2.getNumThreads()
     if cfg.cv_threads is not None:
         cv2.setNumThreads(int(cfg.cv_threads))
-    warmup_s = _warm_up(cfg, progress)  # numba kernels compile (or load from cache) outside the timed loop
+    # numba kernels compile (or load from cache) outside the timed loop; the window solve only once the first
+    # pose is written (the frames up to it need none of it)
+    warmup_s, warm_rest = _warm_up(cfg, progress)
     bar = _Progress(n, progress)
     stats = MetricsSink(bar)
     sinks = [traj, stats] + ([rec] if rec is not None else [])
@@ -351,6 +353,13 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
                 emit(rr, *held.pop(rr.index))
             if not held_now:
                 emit(r, img, i, ref)
+            if warm_rest is not None and traj.poses:  # the rest of the warm-up once the first pose is
+                # written (none of the frames before needed it), outside the loop's time
+                dt = warm_rest()
+                warm_rest = None
+                warmup_s += dt
+                startup_s += dt
+                t_start += dt
             bar.update(i + 1, stats.failed)
     except KeyboardInterrupt:
         interrupted = True
@@ -367,6 +376,8 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             write_error = exc
         except Exception as exc:  # never lose what was written because of this
             print(f"warning: could not write held frames: {exc}", file=sys.stderr)
+        if warm_rest is not None:  # no pose was written: nothing needs the window solves compiled now
+            warm_rest.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
         elapsed = time.perf_counter() - t_start
         cv2.setNumThreads(cv_threads_before)
@@ -440,30 +451,69 @@ def _why(exc: OSError) -> str:
     return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
 
 
-#: seconds `vo run` spends compiling on an empty cache before its first pose, on 2 cores (ransac's kernels,
-#: the window solves, the track alignment; measured by scripts/bench_cold_start.py --only-vo)
-VO_COLD_COMPILE_S = 45
+#: seconds `vo run` spends compiling on an empty cache on 2 cores (CPU seconds; the wall clock is that or more):
+#: before its first pose (ransac's kernels, the pose on the map, the track alignment; scripts/bench_cold_start.py
+#: --only-vo) and, with the window backend, after it (the window solve, before the next frame:
+#: vo.bundle_lm.warm_up_window on an empty cache); only quoted in the notice
+VO_COLD_COMPILE_S = 40
+VO_COLD_AFTER_FIRST_S = 8
 
 
-def _warm_up(cfg, progress: bool) -> float:
-    """:func:`vo.pipeline.warm_up`, with one line on stderr when a numba kernel of ransac or vo has to compile
-    (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm start).
-    Printed with --quiet too: it is neither the progress bar nor the summary."""
+def _warm_up(cfg, progress: bool):
+    """(seconds, rest): :func:`vo.pipeline.warm_up` without the window backend's window solve, and ``rest``,
+    None or a callable that compiles (or loads) that solve and returns its seconds (``rest.cancel()`` instead: not
+    needed); the loop calls it once its first pose is written (the frames up to it need none of them; a solve
+    that comes first compiles where it runs). One line on stderr when a numba kernel of ransac or vo has to
+    compile (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm
+    start). Printed with --quiet too: it is neither the progress bar nor the summary."""
     from ransac._numba_cache import announce_compiles
+    from vo.pipeline import resolve_backend as rb
     from vo.pipeline import warm_up
 
+    window = rb(cfg) == "window"
+
     def notice():
-        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s; "
-              "cached afterwards) ...", file=sys.stderr, flush=True)
+        after = f" and ~{VO_COLD_AFTER_FIRST_S} s after it" if window else ""
+        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s "
+              f"before the first pose{after}; cached afterwards) ...", file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
-    try:
-        return warm_up(cfg)
-    finally:
-        if listener is not None:
+
+    registered = [listener is not None]
+
+    def _unregister():
+        if registered[0]:
+            registered[0] = False
             from numba.core import event
 
             event.unregister("numba:compile", listener)
+
+    if not window:
+        try:
+            return warm_up(cfg), None
+        finally:
+            _unregister()
+    from vo.bundle_lm import warm_up_pose, warm_up_window
+
+    try:
+        t0 = time.perf_counter()
+        warm_up(replace(cfg, backend="none"))
+        warm_up_pose()  # tracking on the map needs it before the first pose
+        seconds = time.perf_counter() - t0
+    except BaseException:
+        _unregister()
+        raise
+
+    def rest() -> float:
+        t0 = time.perf_counter()
+        try:
+            warm_up_window()
+        finally:
+            _unregister()
+        return time.perf_counter() - t0
+
+    rest.cancel = _unregister
+    return seconds, rest
 
 
 def resolve_backend(cfg) -> str:
