@@ -367,11 +367,14 @@ class VisualOdometry:
         from vo.scale_modes import make_scale_mode  # (vo.scale_modes imports this module's helpers)
 
         self.scale_mode = make_scale_mode(self.cfg.scale, self.K)
+        from vo.motion import MotionState  # (these import this module's helpers)
+        from vo.offchain import OffchainPoses
+
+        self.offchain = OffchainPoses(self.cfg, self._estimate, self.scale_mode, self.rng_offchain)
+        self.motion = MotionState()  # the previous frame's pose and the motion into it
         self.last_scale = 1.0
         self._started = False
         self._initialised = False  # a first pair with enough parallax has been accepted
-        self._T_prev = None  # pose of the previous frame
-        self._velocity = np.eye(4)  # T_prev_cur of the last frame step (camera motion, prev <- cur)
         self.kf = KeyframeState()
         self._motion_dir = None  # unit direction of the last keyframe pair's motion, in its first camera
         self._cur_matches = None  # the frame's matches while it is processed (for _finish)
@@ -397,9 +400,7 @@ class VisualOdometry:
         if revisable or len(self.held) or self.height.active:  # later frames wait too (order kept)
             self._hold(res, m if revisable else None, self._cur_gt if revisable else None)
         self._cur_gt = None
-        if self._T_prev is not None:
-            self._velocity = _inv(self._T_prev) @ T
-        self._T_prev = T
+        self.motion.advance(T)
         res.time_s = time.perf_counter() - t0
         if res.status == "failed":
             log.warning("frame %d: %s", res.index, res.message)
@@ -416,7 +417,7 @@ class VisualOdometry:
         """Constant-velocity pose for a frame whose motion could not be estimated."""
         res.status = "failed"
         res.message = why
-        res.T_world_cam = self._T_prev @ self._velocity
+        res.T_world_cam = self.motion.guess()
         res.scale = self.last_scale
         if restart_keyframe:
             try:
@@ -432,70 +433,6 @@ class VisualOdometry:
 
     def _points(self, est: PoseEstimate, m: Matches):
         return pair_points(est, m, self.K)
-
-    def _rotation_translation(self, est: PoseEstimate, m: Matches):
-        """(R, unit t) of a "pure rotation" estimate from its essential matrix, or None. The rotation-only
-        model explains such matches within the threshold, but a slow translation still shows in E (mostly
-        through the few near points, which the rotation's inlier set leaves out: so E's own Sampson inliers
-        vote the cheirality, <= 256 of them, in the library); its length comes from the scale mode (~0 for
-        a static camera)."""
-        if est.essential_pose is None or est.essential_inliers < self.cfg.min_inliers:
-            return None
-        if est.essential_front < self.cfg.min_cheirality_ratio * min(est.essential_inliers, 256):
-            return None
-        return est.essential_pose
-
-    def _rotation_pose(self, est: PoseEstimate, m: Matches, gt_pose, res: FrameResult) -> np.ndarray:
-        """Pose of a "pure rotation" frame (a rotation explains the matches as well as E: little parallax,
-        not necessarily no translation): the rotation, plus E's translation direction scaled by the scale
-        mode, so a slow translation is kept (~0 for a static camera); without a length, the rotation only."""
-        rt = self._rotation_translation(est, m)
-        if rt is not None:
-            s = self.scale_mode.offchain(self.kf, est, m, rt[0], rt[1], gt_pose)
-            if s is not None:
-                res.scale, res.scale_measured = s, True
-                return self.kf.T @ _inv(_pose(rt[0], s * rt[1]))
-        return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
-
-    def _motion_prior_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
-        """Pose of a low-parallax frame with no usable estimate (too little motion for one): the keyframe's
-        rotation, moved along the last keyframe pair's direction of motion (same direction in the camera
-        frame) by the scale mode's length (ground-truth step / map resection, ~0 when static)."""
-        d = self._motion_dir
-        if d is None:
-            return None
-        s = self.scale_mode.along(self.kf, m, d, gt_pose)
-        if s is None:
-            return None
-        res.scale, res.scale_measured = s, True
-        return self.kf.T @ _inv(_pose(np.eye(3), -s * d))
-
-    def _skipped_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
-        """Pose of a frame that stays off the keyframe chain (low parallax): kf -> cur estimated like a
-        keyframe pair and scaled by the scale mode, without touching the keyframe, map or scale chain.
-        None when it cannot be estimated reliably (then the caller keeps the keyframe pose)."""
-        try:
-            est = self._estimate(m, self.rng_offchain)
-        except Exception:
-            return None
-        if not est.success or est.degenerate == "no_motion":
-            return None
-        need = max(self.cfg.min_inliers, int(np.ceil(self.cfg.min_inlier_ratio * len(m))))
-        if est.num_inliers < need:
-            return None
-        res.iterations, res.num_inliers = est.num_iterations, est.num_inliers
-        res.inlier_ratio = est.num_inliers / max(len(m), 1)
-        res.inlier_mask = est.inliers if est.inliers.shape[0] == len(m) else None
-        if est.degenerate == "pure_rotation":
-            return self._rotation_pose(est, m, gt_pose, res)
-        if est.cheirality_count < self.cfg.min_cheirality_ratio * est.num_inliers:
-            return None
-        t = est.t / max(np.linalg.norm(est.t), 1e-300)
-        s = self.scale_mode.offchain(self.kf, est, m, est.R, t, gt_pose)
-        if s is None:  # "none", or no measurement: rotation only
-            return self.kf.T @ _inv(_pose(est.R, np.zeros(3)))
-        res.scale, res.scale_measured = s, True
-        return self.kf.T @ _inv(_pose(est.R, s * t))
 
     def take_released(self, final: bool = False) -> list[FrameResult]:
         """Held-back frames whose poses are now final, oldest first (``final``: all still held, as they are).
@@ -517,14 +454,7 @@ class VisualOdometry:
         keyframe is not yet replaced): each is estimated against the keyframe like an off-chain frame."""
         note = ("; pose estimated against the first keyframe after the first pair" if not self._initialised else
                 "; pose estimated against its keyframe on the next pair's map")
-        self.held.revise(self.kf.index, self._offchain_pose, note)
-
-    def _offchain_pose(self, m: Matches, gt_pose, res: FrameResult) -> np.ndarray | None:
-        """A held frame's pose against the keyframe: estimated, or along the last motion; None: neither."""
-        T = self._skipped_pose(m, gt_pose, res)
-        if T is None:
-            T = self._motion_prior_pose(m, gt_pose, res)
-        return None if T is None else _orthonormalise(T)
+        self.held.revise(self.kf.index, lambda m, g, r: self.offchain.pose(self.kf, self._motion_dir, m, g, r), note)
 
     # -- height correction of a segment whose scale came from a prior ----------------------------------
     def _rescale_segment(self, res: FrameResult, c) -> None:
@@ -548,10 +478,7 @@ class VisualOdometry:
         if res.points_world is not None:
             res.points_world = C + lam * (res.points_world - C)
         res.message = f"scale of frames {c.start}..{res.index} corrected x{lam:.4f} (ground-plane height)"
-        if self._T_prev is not None:
-            self._T_prev = move(self._T_prev)
-        self._velocity = self._velocity.copy()
-        self._velocity[:3, 3] *= lam
+        self.motion.rescale(lam, C)
         self.scale_mode.track_map.rescale_about(C, lam)
         self.last_scale *= lam
         res.scale *= lam
@@ -659,11 +586,11 @@ class VisualOdometry:
         res.scale = self.last_scale
         T = None
         if not waiting and res.median_flow >= self.cfg.skip_pose_min_flow_px:
-            T = self._skipped_pose(m, gt_pose, res)
+            T = self.offchain.estimated(self.kf, m, gt_pose, res)
             if T is not None:
                 res.message += "; pose estimated against the keyframe, keyframe kept"
         if T is None and not waiting:
-            T = self._motion_prior_pose(m, gt_pose, res)
+            T = self.offchain.along_motion(self.kf, self._motion_dir, m, gt_pose, res)
             if T is not None:
                 res.message += "; moved along the last direction of motion, keyframe kept"
         if T is not None:
@@ -682,14 +609,14 @@ class VisualOdometry:
         if angle > self.cfg.rotation_keyframe_deg or len(m) < 0.5 * self.kf.features:
             res.keyframe = True
             res.message = f"pure rotation ({angle:.1f} deg): rotation updated, new keyframe"
-            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            res.T_world_cam = self.offchain.rotation_pose(self.kf, est, m, gt_pose, res)
             self.frontend.accept(est.inliers if res.inlier_mask is not None else None)
             self._set_keyframe(res.index, res.T_world_cam, gt_pose, depth)
             # the tracks' world points stay valid (the camera centre did not move); pair points do not
             self.scale_mode.rotation_keyframe()
         else:
             res.message = f"pure rotation ({angle:.1f} deg): rotation updated, keyframe kept"
-            res.T_world_cam = self._rotation_pose(est, m, gt_pose, res)
+            res.T_world_cam = self.offchain.rotation_pose(self.kf, est, m, gt_pose, res)
             self.frontend.skip()
         return res
 
