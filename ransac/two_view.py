@@ -153,6 +153,16 @@ class FundamentalOptions:
     lo_final_iterations: int = 1
     #: engine pretest rows, min(this, N // 4) for N >= 200
     pretest_rows: int = 100
+    #: the oriented epipolar constraint (ransac.models._oriented; Chum, Werner, Matas 2004): a 7- / 8-point F
+    #: that puts its own sample on both sides of its epipoles is dropped, and a correspondence on the other
+    #: side than F's (the side of lower MSAC cost) is an outlier however close to its epipolar line -- no point
+    #: in front of both cameras explains it -- in the scoring (MSAC / RANSAC), the LO and final refits and the
+    #: returned mask (docs/thresholds.md). Not with scoring="magsac" (there it raised F1 at 1.5-18 px, but most
+    #: at 6 px, so that 18 px fell 0.019 below the best; see docs/thresholds.md). False: the plain Sampson rule
+    oriented: bool = True
+    #: ... points within this multiple of the threshold of an epipole (either image) count on both sides: there
+    #: the side is noise
+    oriented_epipole_band: float = 2.0
 
 
 DEFAULT_RELATIVE_POSE_OPTIONS = RelativePoseOptions()
@@ -726,11 +736,14 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     from ransac.models.fundamental import FundamentalModel
 
     data = np.ascontiguousarray(np.column_stack([p1, p2]))
-    near = None if opts.get("scoring", "msac") == "magsac" else o.lo_near_best
+    magsac = opts.get("scoring", "msac") == "magsac"
+    near = None if magsac else o.lo_near_best
     scale = None if o.nonlinear_loss_scale is None else o.nonlinear_loss_scale * threshold
     model = FundamentalModel(solver, nonlinear=o.nonlinear, lo_near_best=near, nonlinear_scale=scale,
                              lo_factors=o.lo_factors if o.nonlinear else None,
-                             lo_final_iterations=o.lo_final_iterations if o.nonlinear else None)
+                             lo_final_iterations=o.lo_final_iterations if o.nonlinear else None,
+                             oriented_threshold=threshold if o.oriented and not magsac else None,
+                             oriented_radius=o.oriented_epipole_band * threshold)
     res = _run_engine(data, model, threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)

@@ -28,7 +28,8 @@ class FundamentalModel(PointPairRows):
 
     def __init__(self, solver: str = "7pt", nonlinear: bool = False, nonlinear_iterations: int = 10,
                  lo_factors: tuple | None = None, lo_final_iterations: int | None = None,
-                 lo_near_best: float | None = None, nonlinear_scale: float | None = None):
+                 lo_near_best: float | None = None, nonlinear_scale: float | None = None,
+                 oriented_threshold: float | None = None, oriented_radius: float = 0.0):
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {', '.join(map(repr, _SOLVERS))}; got {solver!r}")
         self.solver = solver
@@ -45,6 +46,12 @@ class FundamentalModel(PointPairRows):
         # the engine also locally optimises a batch's best candidate within (1 + this) of the best cost
         # (ransac.engine.LO_NEAR_MAX_RUNS)
         self.lo_near_best = None if lo_near_best is None else float(lo_near_best)
+        # the oriented epipolar constraint (ransac.models._oriented), when oriented_threshold (pixels: the
+        # engine threshold, for the side choice of residuals()) is given: minimal-sample F that split their
+        # sample are dropped, and a point on the other side than the F's is an outlier (residual +inf);
+        # points within oriented_radius pixels of an epipole count on either side
+        self.oriented_threshold = None if oriented_threshold is None else float(oriented_threshold)
+        self.oriented_radius = float(oriented_radius)
 
     def minimal_fit(self, data: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x1, x2 = self._xy(data)
@@ -52,10 +59,18 @@ class FundamentalModel(PointPairRows):
         if self.solver == "7pt":
             from ransac.solvers.seven_point import seven_point_batch
 
-            return seven_point_batch(x1, x2, samples)
-        from ransac.solvers.eight_point import eight_point_fundamental_batch
+            Fs, owner = seven_point_batch(x1, x2, samples)
+        else:
+            from ransac.solvers.eight_point import eight_point_fundamental_batch
 
-        return eight_point_fundamental_batch(x1, x2, samples)
+            Fs, owner = eight_point_fundamental_batch(x1, x2, samples)
+        if self.oriented_threshold is not None and len(Fs):
+            from ransac.models._oriented import oriented_sample_mask
+
+            keep = oriented_sample_mask(x1, x2, samples, Fs, owner, self.oriented_radius)
+            if not keep.all():
+                Fs, owner = Fs[keep], owner[keep]
+        return Fs, owner
 
     def fit(self, data: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray | None:
         from ransac.solvers.eight_point import eight_point_fundamental
@@ -73,11 +88,19 @@ class FundamentalModel(PointPairRows):
     def residuals(self, models: np.ndarray, data: np.ndarray) -> np.ndarray:
         x1, x2 = self._xy(data)
         models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
+        if self.oriented_threshold is not None:
+            from ransac.models._oriented import oriented_residuals_kernel
+
+            return oriented_residuals_kernel(models, x1, x2, self.oriented_threshold, self.oriented_radius)
         return sampson_residuals_kernel(models, x1, x2)
 
     def score(self, models: np.ndarray, data: np.ndarray, threshold: float, scoring: str):
         x1, x2 = self._xy(data)
         models = np.ascontiguousarray(np.asarray(models, dtype=np.float64).reshape(-1, 3, 3))
+        if self.oriented_threshold is not None:
+            from ransac.models._oriented import oriented_score_kernel
+
+            return oriented_score_kernel(models, x1, x2, float(threshold), scoring == "msac", self.oriented_radius)
         return sampson_score_kernel(models, x1, x2, float(threshold), scoring == "msac")
 
     #: MAGSAC++ (scoring="magsac", ransac.magsac): the Sampson distance is a residual in R^4

@@ -1,0 +1,181 @@
+"""The oriented epipolar constraint for the fundamental matrix (numba kernels of :mod:`ransac.models.fundamental`).
+
+A correspondence (x1, x2) of a point in front of both cameras satisfies more than x2^T F x1 = 0: the epipolar
+line F^T x2 in image 1 and the line e1 x x1 through the epipole e1 (F e1 = 0) and x1 are the same line *with
+the same orientation up to one sign common to all points* (Chum, Werner, Matas, "Epipolar geometry estimation
+via RANSAC benefits from the oriented epipolar constraint", ICPR 2004; OpenCV's USAC checks it on every
+minimal sample). The sign of s = (F^T x2) . (e1 x x1) therefore splits the correspondences into two sides; a
+side flip of F (F -> -F) flips every s, so only the partition matters. A mismatch can lie within the Sampson
+threshold of its epipolar line and still be on the wrong side: no 3-D point in front of both cameras explains it.
+
+Near an epipole the side is noise (a point within its noise of e1 in image 1, or of e2 in image 2, can fall on
+either side), so points within ``radius`` pixels of an epipole count on both sides.
+
+Here a model's side is the one with the lower MSAC cost (each side counting the other's points as outliers);
+the residual of a correspondence on the other side is +inf. Kernels take (x1, x2) (N, 2) pixel arrays.
+"""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+_FASTMATH = {"reassoc", "contract", "arcp", "nsz"}
+
+
+@nb.njit(cache=True, nogil=True)
+def epipoles(F):
+    """(e1, e2) homogeneous, unnormalised: F e1 = 0 and e2^T F = 0, each the largest cross product of two rows
+    (e1) / columns (e2) of the rank-2 F."""
+    e1 = np.zeros(3)
+    e2 = np.zeros(3)
+    b1 = -1.0
+    b2 = -1.0
+    for k in range(3):
+        a = 0 if k < 2 else 1
+        b = 1 if k == 0 else 2
+        c0 = F[a, 1] * F[b, 2] - F[a, 2] * F[b, 1]
+        c1 = F[a, 2] * F[b, 0] - F[a, 0] * F[b, 2]
+        c2 = F[a, 0] * F[b, 1] - F[a, 1] * F[b, 0]
+        n = c0 * c0 + c1 * c1 + c2 * c2
+        if n > b1:
+            b1 = n
+            e1[0], e1[1], e1[2] = c0, c1, c2
+        d0 = F[1, a] * F[2, b] - F[2, a] * F[1, b]
+        d1 = F[2, a] * F[0, b] - F[0, a] * F[2, b]
+        d2 = F[0, a] * F[1, b] - F[1, a] * F[0, b]
+        n = d0 * d0 + d1 * d1 + d2 * d2
+        if n > b2:
+            b2 = n
+            e2[0], e2[1], e2[2] = d0, d1, d2
+    return e1, e2
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _sides(F, u1, v1, u2, v2, R2, r2_out, side_out):
+    """Sampson r^2 (inf where the denominator vanishes) and side (+1, -1; 0 = near an epipole, either side) of
+    every point under F, into r2_out / side_out (branch-free loop)."""
+    e1, e2 = epipoles(F)
+    g0, g1, g2 = e1[0], e1[1], e1[2]
+    h0, h1, h2 = e2[0], e2[1], e2[2]
+    q1 = R2 * g2 * g2
+    q2 = R2 * h2 * h2
+    f0, f1, f2, f3, f4, f5, f6, f7, f8 = (F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2],
+                                          F[2, 0], F[2, 1], F[2, 2])
+    for i in range(u1.shape[0]):
+        a0 = f0 * u1[i] + f1 * v1[i] + f2
+        a1 = f3 * u1[i] + f4 * v1[i] + f5
+        a2 = f6 * u1[i] + f7 * v1[i] + f8
+        b0 = f0 * u2[i] + f3 * v2[i] + f6
+        b1 = f1 * u2[i] + f4 * v2[i] + f7
+        b2 = f2 * u2[i] + f5 * v2[i] + f8
+        e = u2[i] * a0 + v2[i] * a1 + a2
+        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        r2_out[i] = e * e / den if den > 0.0 else np.inf
+        m0 = g1 - g2 * v1[i]          # e1 x x1 (its first two entries are also e1 - e1z x1, rotated)
+        m1 = g2 * u1[i] - g0
+        m2 = g0 * v1[i] - g1 * u1[i]
+        s = b0 * m0 + b1 * m1 + b2 * m2
+        dx = h0 - h2 * u2[i]
+        dy = h1 - h2 * v2[i]
+        near = (m0 * m0 + m1 * m1 <= q1) | (dx * dx + dy * dy <= q2)
+        side_out[i] = 0 if near else (1 if s > 0.0 else (-1 if s < 0.0 else 0))
+
+
+@nb.njit(cache=True, nogil=True)
+def oriented_score_kernel(Fs, x1, x2, threshold, msac, radius):
+    """(cost (M,), inlier count (M,)) of each F over the points with the oriented constraint: the MSAC cost
+    sum(min(r^2, t^2)) of the better side, a point of the other side costing t^2 (``msac=False``: cost =
+    -count of the side with more inliers). Inlier: r < threshold and not on the other side."""
+    M = Fs.shape[0]
+    N = x1.shape[0]
+    u1 = np.ascontiguousarray(x1[:, 0])
+    v1 = np.ascontiguousarray(x1[:, 1])
+    u2 = np.ascontiguousarray(x2[:, 0])
+    v2 = np.ascontiguousarray(x2[:, 1])
+    t2 = threshold * threshold
+    R2 = radius * radius
+    r2 = np.empty(N)
+    side = np.empty(N, dtype=np.int8)
+    cost = np.empty(M)
+    ninl = np.empty(M, dtype=np.int64)
+    for m in range(M):
+        _sides(Fs[m], u1, v1, u2, v2, R2, r2, side)
+        cp = 0.0
+        cn = 0.0
+        kp = 0
+        kn = 0
+        for i in range(N):
+            inl = r2[i] < t2
+            c = r2[i] if inl else t2
+            okp = inl & (side[i] >= 0)
+            okn = inl & (side[i] <= 0)
+            cp += c if okp else t2
+            cn += c if okn else t2
+            kp += 1 if okp else 0
+            kn += 1 if okn else 0
+        if msac:
+            if cp <= cn:
+                cost[m], ninl[m] = cp, kp
+            else:
+                cost[m], ninl[m] = cn, kn
+        else:
+            k = max(kp, kn)
+            cost[m], ninl[m] = -float(k), k
+    return cost, ninl
+
+
+@nb.njit(cache=True, nogil=True)
+def oriented_residuals_kernel(Fs, x1, x2, threshold, radius):
+    """Sampson distances (M, N) of each F, +inf for the points on the other side than the F's (the side of
+    lower MSAC cost at ``threshold``; points within ``radius`` px of an epipole are on both sides)."""
+    M = Fs.shape[0]
+    N = x1.shape[0]
+    u1 = np.ascontiguousarray(x1[:, 0])
+    v1 = np.ascontiguousarray(x1[:, 1])
+    u2 = np.ascontiguousarray(x2[:, 0])
+    v2 = np.ascontiguousarray(x2[:, 1])
+    t2 = threshold * threshold
+    R2 = radius * radius
+    r2 = np.empty(N)
+    side = np.empty(N, dtype=np.int8)
+    out = np.empty((M, N))
+    for m in range(M):
+        _sides(Fs[m], u1, v1, u2, v2, R2, r2, side)
+        cp = 0.0
+        cn = 0.0
+        for i in range(N):
+            c = r2[i] if r2[i] < t2 else t2
+            cp += c if side[i] >= 0 else t2
+            cn += c if side[i] <= 0 else t2
+        bad = -1 if cp <= cn else 1
+        for i in range(N):
+            out[m, i] = np.inf if side[i] == bad else np.sqrt(r2[i])
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def oriented_sample_mask(x1, x2, samples, Fs, owner, radius):
+    """(M,) bool: F of sample ``owner[m]`` puts all of that sample's points on one side (those within
+    ``radius`` px of an epipole excepted) -- a sample's F that splits them cannot be the true one."""
+    M = Fs.shape[0]
+    keep = np.ones(M, dtype=np.bool_)
+    s = samples.shape[1]
+    u1 = np.empty(s)
+    v1 = np.empty(s)
+    u2 = np.empty(s)
+    v2 = np.empty(s)
+    r2 = np.empty(s)
+    side = np.empty(s, dtype=np.int8)
+    for m in range(M):
+        idx = samples[owner[m]]
+        for j in range(s):
+            u1[j], v1[j] = x1[idx[j], 0], x1[idx[j], 1]
+            u2[j], v2[j] = x2[idx[j], 0], x2[idx[j], 1]
+        _sides(Fs[m], u1, v1, u2, v2, radius * radius, r2, side)
+        pos = False
+        neg = False
+        for j in range(s):
+            pos |= side[j] > 0
+            neg |= side[j] < 0
+        keep[m] = not (pos and neg)
+    return keep
