@@ -81,38 +81,63 @@ def _sides(F, u1, v1, u2, v2, R2, r2_out, side_out):
         side_out[i] = 0 if near else (1 if s > 0.0 else (-1 if s < 0.0 else 0))
 
 
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _score_one(F, u1, v1, u2, v2, t2, R2):
+    """(cost, count) of both sides of one F: MSAC sums and inlier counts (one branch-free pass: SIMD)."""
+    e1, e2 = epipoles(F)
+    g0, g1, g2 = e1[0], e1[1], e1[2]
+    h0, h1, h2 = e2[0], e2[1], e2[2]
+    q1 = R2 * g2 * g2
+    q2 = R2 * h2 * h2
+    f0, f1, f2, f3, f4, f5, f6, f7, f8 = (F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2],
+                                          F[2, 0], F[2, 1], F[2, 2])
+    cp = 0.0
+    cn = 0.0
+    kp = 0.0
+    kn = 0.0
+    for i in range(u1.shape[0]):
+        a0 = f0 * u1[i] + f1 * v1[i] + f2
+        a1 = f3 * u1[i] + f4 * v1[i] + f5
+        a2 = f6 * u1[i] + f7 * v1[i] + f8
+        b0 = f0 * u2[i] + f3 * v2[i] + f6
+        b1 = f1 * u2[i] + f4 * v2[i] + f7
+        b2 = f2 * u2[i] + f5 * v2[i] + f8
+        e = u2[i] * a0 + v2[i] * a1 + a2
+        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        r2 = e * e / max(den, 1e-300)
+        inl = (r2 < t2) & (den > 0.0)
+        m0 = g1 - g2 * v1[i]
+        m1 = g2 * u1[i] - g0
+        m2 = g0 * v1[i] - g1 * u1[i]
+        s = b0 * m0 + b1 * m1 + b2 * m2
+        dx = h0 - h2 * u2[i]
+        dy = h1 - h2 * v2[i]
+        near = (m0 * m0 + m1 * m1 <= q1) | (dx * dx + dy * dy <= q2)
+        c = r2 if inl else t2
+        ok = inl & ~near
+        cp += t2 if ok & (s < 0.0) else c
+        cn += t2 if ok & (s > 0.0) else c
+        kp += 1.0 if inl & (near | (s >= 0.0)) else 0.0
+        kn += 1.0 if inl & (near | (s <= 0.0)) else 0.0
+    return cp, cn, int(kp), int(kn)
+
+
 @nb.njit(cache=True, nogil=True)
 def oriented_score_kernel(Fs, x1, x2, threshold, msac, radius):
     """(cost (M,), inlier count (M,)) of each F over the points with the oriented constraint: the MSAC cost
     sum(min(r^2, t^2)) of the better side, a point of the other side costing t^2 (``msac=False``: cost =
     -count of the side with more inliers). Inlier: r < threshold and not on the other side."""
     M = Fs.shape[0]
-    N = x1.shape[0]
     u1 = np.ascontiguousarray(x1[:, 0])
     v1 = np.ascontiguousarray(x1[:, 1])
     u2 = np.ascontiguousarray(x2[:, 0])
     v2 = np.ascontiguousarray(x2[:, 1])
     t2 = threshold * threshold
     R2 = radius * radius
-    r2 = np.empty(N)
-    side = np.empty(N, dtype=np.int8)
     cost = np.empty(M)
     ninl = np.empty(M, dtype=np.int64)
     for m in range(M):
-        _sides(Fs[m], u1, v1, u2, v2, R2, r2, side)
-        cp = 0.0
-        cn = 0.0
-        kp = 0
-        kn = 0
-        for i in range(N):
-            inl = r2[i] < t2
-            c = r2[i] if inl else t2
-            okp = inl & (side[i] >= 0)
-            okn = inl & (side[i] <= 0)
-            cp += c if okp else t2
-            cn += c if okn else t2
-            kp += 1 if okp else 0
-            kn += 1 if okn else 0
+        cp, cn, kp, kn = _score_one(Fs[m], u1, v1, u2, v2, t2, R2)
         if msac:
             if cp <= cn:
                 cost[m], ninl[m] = cp, kp
