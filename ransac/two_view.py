@@ -712,7 +712,9 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     Keyword options: ``threshold`` pixels (Sampson); ``confidence`` and ``max_iterations`` of the stopping
     rule; ``solver`` "7pt" (default; 1 or 3 candidates per sample) or "8pt"; ``scores`` (N,), higher is
     better, switch to PROSAC; ``seed``. F has unit Frobenius norm. LO refits and the final refit are
-    polished by Levenberg-Marquardt on the Sampson error (:class:`FundamentalOptions`; ``options``). ``scoring="magsac"`` (an engine
+    polished by Levenberg-Marquardt on the Sampson error (:class:`FundamentalOptions`; ``options``). With MSAC /
+    RANSAC scoring an inlier must also satisfy the oriented epipolar constraint (``FundamentalOptions.oriented``:
+    a row on the other side of the epipoles is an outlier however close to its line). ``scoring="magsac"`` (an engine
     option) treats ``threshold`` as the largest plausible inlier residual (docs/thresholds.md).
     ``options``: a :class:`FundamentalOptions` (None = the documented defaults).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
