@@ -201,7 +201,9 @@ def test_ctrl_c_stops_cleanly_keeping_finished_runs_and_resume_finishes(seqs, tm
     out = tmp_path / "c"
     argv = [sys.executable, "-m", "vo", "batch", "--sequences", seqs["d1"], seqs["d2"], seqs["d3"], "--out", out,
             "--workers", "1", "-q"]
-    proc = subprocess.Popen(argv, cwd=ROOT, env=_env(), stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a shell's background job (CI, `cmd &`) starts with it ignored
+    proc = subprocess.Popen(argv, cwd=ROOT, env=_env(), stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     pid = _wait_for_pid(out / "d2" / "default_seed0" / "batch_run.json", proc)
     proc.send_signal(signal.SIGINT)  # as Ctrl-C: to the batch, which stops its running `vo run`
     _, err = proc.communicate(timeout=120)

@@ -193,12 +193,20 @@ def child_writers(tmp_path_factory):
         out = tmp_path_factory.mktemp(mode) / "recording.rrd"
         code = _WRITER.format(root=str(ROOT), K=K.tolist(), size=SIZE, path=str(out), mode=mode,
                               tum=str(out.parent / "trajectory_tum.txt"))
-        procs[mode] = (subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True), out)
+        # SIGINT at its default in the child: a shell's background job (CI, `cmd &`) starts with it ignored
+        procs[mode] = (subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                                        preexec_fn=_ctrl_c_default), out)
     yield procs
     for proc, _ in procs.values():
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=30)
+
+
+def _ctrl_c_default():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _when_ready(proc):
