@@ -163,6 +163,22 @@ class FundamentalOptions:
     #: ... points within this multiple of the threshold of an epipole (either image) count on both sides: there
     #: the side is noise
     oriented_epipole_band: float = 2.0
+    #: (MSAC / RANSAC scoring) spatial coherence of the returned mask (ransac.models._coherence; the labelling of
+    #: Graph-Cut RANSAC, Barath & Matas 2018, that OpenCV's USAC_ACCURATE uses in its LO): a row within the
+    #: threshold stays an inlier only where the labelling energy sum D_i + lambda * #(disagreeing edges of the
+    #: k-NN graph in (x1, y1, x2, y2)), minimised by ICM, keeps it one -- a mismatch near its epipolar line whose
+    #: nearest correspondences are outliers is dropped (where outliers are the majority the pairwise term is centred
+    #: on the inlier ratio, so spatially random labels push nothing out). F is not changed, and no row beyond the
+    #: threshold becomes an inlier (docs/thresholds.md). Measured mean F1 (bench_f_labelled.py --seeds 0-2) at 1 /
+    #: 1.5 / 2 / 3 px: 0.9605 / 0.9747 / 0.9810 / 0.9845 -> 0.9622 / 0.9771 / 0.9831 / 0.9877, all precision
+    #: (docs/thresholds.md); synthetic scenes with uniform outliers (20-80 %) within -0.0003 .. +0.004.
+    #: The weight lambda of a disagreeing edge (the data term of an outlier is 1); None: off
+    coherence_lambda: float | None = 0.15
+    #: ... the neighbours per row of that graph (an edge when either row is among the other's k nearest)
+    coherence_neighbours: int = 8
+    #: ... the labelling's data term reaches to this multiple of the threshold (OpenCV's GC uses 1.5): a row
+    #: between the threshold and it is no returned inlier, but its label supports its neighbours
+    coherence_band: float = 1.5
 
 
 DEFAULT_RELATIVE_POSE_OPTIONS = RelativePoseOptions()
@@ -714,7 +730,9 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     better, switch to PROSAC; ``seed``. F has unit Frobenius norm. LO refits and the final refit are
     polished by Levenberg-Marquardt on the Sampson error (:class:`FundamentalOptions`; ``options``). With MSAC /
     RANSAC scoring an inlier must also satisfy the oriented epipolar constraint (``FundamentalOptions.oriented``:
-    a row on the other side of the epipoles is an outlier however close to its line). ``scoring="magsac"`` (an engine
+    a row on the other side of the epipoles is an outlier however close to its line), and the returned mask keeps
+    only the rows within the threshold that a spatial-coherence labelling (``FundamentalOptions.coherence_lambda``:
+    the neighbours in (x1, y1, x2, y2) of a mismatch are mostly outliers) keeps. ``scoring="magsac"`` (an engine
     option) treats ``threshold`` as the largest plausible inlier residual (docs/thresholds.md).
     ``options``: a :class:`FundamentalOptions` (None = the documented defaults).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
@@ -748,6 +766,11 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
                              oriented_radius=o.oriented_epipole_band * threshold)
     res = _run_engine(data, model, threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
+    if o.coherence_lambda is not None and not magsac and res.model is not None and inl.any():
+        from ransac.models._coherence import coherent_mask
+
+        r = model.residuals(np.asarray(res.model, dtype=np.float64)[None], data)[0]
+        inl = inl & coherent_mask(data, r, threshold, o.coherence_neighbours, o.coherence_lambda, o.coherence_band)
     F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
     if F is not None:
         F = F / np.linalg.norm(F)
