@@ -7,6 +7,8 @@ on quad borders and object outlines, ``exact`` puts the clean tracks at their tr
 white noise (``--noise``, px per axis).
 
     .venv/bin/python scripts/frontend_oracle.py datasets/synthetic/bench_drive_150_s2 --noise 0,0.3
+    .venv/bin/python scripts/frontend_oracle.py datasets/synthetic/bench_drive_150_s0 --modes exact --noise 0.3 \
+        --seed 0 --noise-seed 1 --window '{"bundle.every": 1}'
 """
 from __future__ import annotations
 
@@ -28,7 +30,13 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", default="0,0.3", help="comma-separated noise levels (px) for mode exact")
     ap.add_argument("--scales", default="gt,triangulation", help="comma-separated scale modes")
     ap.add_argument("--seed", type=int, default=None, help="RANSAC seed (default: the sequence's seed)")
+    ap.add_argument("--noise-seed", type=int, default=None, help="seed of the exact mode's noise (default: --seed)")
+    ap.add_argument("--window", default=None, metavar="JSON",
+                    help="WindowOptions of the window backend, e.g. '{\"bundle.every\": 1}' (default: defaults)")
     args = ap.parse_args(argv)
+    import json
+
+    window = json.loads(args.window) if args.window else None
 
     import vo.io
     from vo.runner import run_sequence
@@ -53,10 +61,11 @@ def main(argv=None) -> int:
         ates, errs = [], []
         t0 = time.perf_counter()
         for scale in scales:
-            fe = OracleKLT(world, seq.K, seq.image_size, mode=mode, noise_px=noise, seed=seed)
+            fe = OracleKLT(world, seq.K, seq.image_size, mode=mode, noise_px=noise,
+                           seed=seed if args.noise_seed is None else args.noise_seed)
             with tempfile.TemporaryDirectory() as d:
-                s = run_sequence(seq, VOConfig(scale=scale, seed=seed), Path(d), rerun=False, progress=False,
-                                 frontend=fe, write_plot=False)
+                s = run_sequence(seq, VOConfig(scale=scale, seed=seed, window=window), Path(d), rerun=False,
+                                 progress=False, frontend=fe, write_plot=False)
             ates.append(s.metrics["evaluation"]["ate"]["rmse"])
             errs.extend(fe.errors)
         e = np.concatenate(errs) if errs else np.zeros(1)
