@@ -477,20 +477,38 @@ def test_height_correction_that_cannot_wait_keeps_the_prior(turn_in_place, tmp_p
 
 
 def test_warm_up_runs_every_compiled_path_of_the_loop(monkeypatch):
-    """No frame of a timed run compiles a numba kernel: the warm-up also reaches the pure-rotation fit and,
-    with aligned tracks, the alignment kernels (the rotation fit once cost a fresh install's 8th frame 7 s)."""
+    """No frame of a timed run compiles a numba kernel: the warm-up also reaches the pure-rotation fit, the ground
+    plane and, with aligned tracks, the alignment kernels (the rotation fit once cost a fresh install's 8th frame
+    7 s). Stage "first" (before the loop) is what the frames up to the first pose use, "rest" the others."""
     import ransac.two_view as tv
+    import vo.ground
     import vo.patch_align as pa
     from vo.pipeline import VOConfig, warm_up
 
     called = []
-    fit, align = tv._fit_rotation, pa.PatchAligner.align
+    fit, align, plane = tv._fit_rotation, pa.PatchAligner.align, vo.ground.ground_plane
     monkeypatch.setattr(tv, "_fit_rotation", lambda *a, **k: called.append("rotation") or fit(*a, **k))
     monkeypatch.setattr(pa.PatchAligner, "align", lambda *a, **k: called.append("align") or align(*a, **k))
+
+    def ground(*a, **k):
+        r = plane(*a, **k)
+        called.append("plane" if r is not None else "no plane")
+        return r
+
+    monkeypatch.setattr(vo.ground, "ground_plane", ground)
     warm_up(VOConfig(frontend_options={"align": False}))
-    assert called == ["rotation"]
+    assert called == ["rotation", "plane"]
+    called.clear()
     warm_up(VOConfig())  # tracks are aligned by default
-    assert called == ["rotation", "rotation", "align"]
+    assert called == ["rotation", "plane", "align"]
+    called.clear()
+    warm_up(VOConfig(), "first")
+    assert called == ["align"]
+    called.clear()
+    warm_up(VOConfig(), "rest")
+    assert called == ["rotation", "plane"]
+    with pytest.raises(ValueError):
+        warm_up(VOConfig(), "second")
 
 
 def test_run_warm_up_prints_one_line_when_kernels_compile_and_none_when_cached(monkeypatch, capsys):
@@ -509,31 +527,38 @@ def test_run_warm_up_prints_one_line_when_kernels_compile_and_none_when_cached(m
         return numba.njit(cache=False)(add)
 
     kernels = [make("vo.fake_kernels", 1), make("ransac.fake_kernels", 2)]
-    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg: [k(1) for k in kernels] and 0.0)
+    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg, stage="all": [k(1) for k in kernels] and 0.0)
     cfg = vo.pipeline.VOConfig(backend="none")
-    assert runner._warm_up(cfg, False) == (0.0, None)
+    seconds, rest = runner._warm_up(cfg, False)
+    assert seconds == 0.0
+    rest()
     first = capsys.readouterr().err
-    runner._warm_up(cfg, False)  # compiled now: nothing to say
+    runner._warm_up(cfg, False)[1]()  # compiled now: nothing to say
     second = capsys.readouterr().err
     assert first.count("compiling numba kernels") == 1 and first.count("\n") == 1, first
     assert second == ""
 
 
-def test_run_warm_up_leaves_the_window_solves_for_after_frame_0(monkeypatch, tmp_path):
-    """With the window backend, vo run's warm-up before the loop leaves out the window solve (not the pose on the
-    map); the loop compiles it once the first pose is written (the frames up to it need none of it), outside
-    its timed part."""
-    import vo.bundle_lm
+def test_run_warm_up_leaves_for_after_the_first_pose_what_the_frames_before_do_not_use(monkeypatch, tmp_path,
+                                                                                       drive_seq):
+    """vo run's warm-up before the loop is stage "first" (the estimator on a moving camera, the pose on the map,
+    the track alignment); the loop runs stage "rest" (the rotation fit, the five-point fallback, the ground
+    plane, the window solve) once the first pose is written (the frames up to it need none of it), outside its
+    timed part, and not at all when no pose is written."""
     import vo.pipeline
     from vo import runner
     from vo.pipeline import VOConfig
 
     seen = []
-    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg: seen.append(cfg.backend) or 0.0)
-    monkeypatch.setattr(vo.bundle_lm, "warm_up_pose", lambda: seen.append("pose"))
-    monkeypatch.setattr(vo.bundle_lm, "warm_up_window", lambda: seen.append("window"))
+    monkeypatch.setattr(vo.pipeline, "warm_up", lambda cfg, stage="all": seen.append((cfg.backend, stage)) or 0.0)
     seconds, rest = runner._warm_up(VOConfig(backend="window"), False)
-    assert seen == ["none", "pose"] and seconds >= 0.0 and callable(rest)
-    assert rest() >= 0.0 and seen == ["none", "pose", "window"]
+    assert seen == [("window", "first")] and seconds >= 0.0 and callable(rest)
+    assert rest() >= 0.0 and seen == [("window", "first"), ("window", "rest")]
     seen.clear()
-    assert runner._warm_up(VOConfig(backend="none"), False)[1] is None and seen == ["none"]
+    seconds, rest = runner._warm_up(VOConfig(backend="none"), False)
+    rest.cancel()
+    assert seen == [("none", "first")]
+    seen.clear()
+    runner.run_sequence(drive_seq, VOConfig(backend="window"), tmp_path / "out", max_frames=25, rerun=False,
+                        write_plot=False)
+    assert [st for _, st in seen] == ["first", "rest"]

@@ -273,15 +273,22 @@ def estimate_opencv_baseline(ref: np.ndarray, cur: np.ndarray, K: np.ndarray, cf
                         cheirality_count=int(n))
 
 
-def warm_up(cfg: VOConfig) -> float:
+def warm_up(cfg: VOConfig, stage: str = "all") -> float:
     """Run the numba paths once on small synthetic problems (compiles or loads the kernels); seconds taken.
 
-    The estimator on a moving and on a purely rotating camera (the rotation fit is a kernel of its own),
-    the window backend's solves when it is used, and the track alignment when the front end uses it, so
-    that no frame of the timed loop compiles.
+    ``stage`` "first": what the frames up to the first pose use: the estimator on a moving camera (the
+    five-point solver, scoring, refinement, the pure-rotation check, cheirality and triangulation), the pose
+    on the map with the window backend, the track alignment when the front end uses it. "rest": what later
+    frames use: the estimator on a purely rotating camera (the rotation fit, and the five-point solver's
+    fallback, which that degenerate problem reaches), the ground plane of the height correction and the
+    window backend's window solve. "all": both, so that no frame of the timed loop compiles.
     """
+    if stage not in ("all", "first", "rest"):
+        raise ValueError(f"warm_up: stage must be 'all', 'first' or 'rest', not {stage!r}")
     t0 = time.perf_counter()
+    first, rest = stage in ("all", "first"), stage in ("all", "rest")
     rng = np.random.default_rng(0)
+    window = resolve_backend(cfg) == "window"
     if cfg.estimator == "ours":
         K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
         X = np.c_[rng.uniform(-3, 3, 80), rng.uniform(-2, 2, 80), rng.uniform(4, 12, 80)]
@@ -289,19 +296,36 @@ def warm_up(cfg: VOConfig) -> float:
         R = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
         x1 = X @ K.T
         # exact pure rotation is degenerate for E (no model at all): a slight translation and pixel noise make
-        # it a pure-rotation *detection*, which runs the rotation fit
-        for X2, noise in ((X + np.array([0.3, 0.0, 0.1]), 0.0), (X @ R.T + np.array([0.01, 0.0, 0.0]), 0.3)):
+        # it a pure-rotation *detection*, which runs the rotation fit (each problem with its own generator,
+        # so that either stage alone poses the same problem)
+        for run, X2, noise, seed in ((first, X + np.array([0.3, 0.0, 0.1]), 0.0, 1),
+                                     (rest, X @ R.T + np.array([0.01, 0.0, 0.0]), 0.3, 2)):
+            if not run:
+                continue
+            r2 = np.random.default_rng(seed)
             x2 = X2 @ K.T
-            x2 = x2[:, :2] / x2[:, 2:] + rng.normal(0.0, noise, (80, 2))
+            x2 = x2[:, :2] / x2[:, 2:] + r2.normal(0.0, noise, (80, 2))
             try:
-                estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, rng)
+                estimate_ours(x1[:, :2] / x1[:, 2:], x2, K, np.zeros(80), cfg, r2)
             except Exception as exc:  # the real run will report problems frame by frame
                 log.warning("estimator warm-up failed: %s", exc)
-    if resolve_backend(cfg) == "window":  # the window solve and the pose on the map (vo.bundle_lm)
-        from vo.bundle_lm import warm_up as warm_bundle
+    if window:  # the pose on the map and the window solve (vo.bundle_lm)
+        from vo.bundle_lm import warm_up_pose, warm_up_window
 
-        warm_bundle()
-    if cfg.frontend in ("klt", "auto") and cfg.frontend_options.get("align", True):
+        if first:
+            warm_up_pose()
+        if rest:
+            warm_up_window()
+    if rest and (window or cfg.height_correction):  # the ground plane (vo.ground, ransac's plane model)
+        from vo.ground import ground_plane
+
+        g = np.random.default_rng(3)
+        floor = np.c_[g.uniform(-3, 3, 60), 1.5 + g.normal(0.0, 0.005, 60), g.uniform(3, 9, 60)]
+        try:
+            ground_plane(floor, min_inliers=30)
+        except Exception as exc:
+            log.warning("ground-plane warm-up failed: %s", exc)
+    if first and cfg.frontend in ("klt", "auto") and cfg.frontend_options.get("align", True):
         from vo.patch_align import PatchAligner
 
         img = rng.uniform(0, 255, (64, 64)).astype(np.float32)

@@ -256,8 +256,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
 
     ``t_command`` (``time.perf_counter()`` when the command began; default: this call) starts the wall clock:
     metrics.json gets ``wall_s`` (up to the plot written and the recording closed), ``startup_s`` (opening
-    the input and the recording, and ``warmup_s`` of numba warm-up, whose window-solve part runs once the first
-    pose is written) and ``elapsed_s`` / ``fps`` (the frame loop alone, without that part).
+    the input and the recording, and ``warmup_s`` of numba warm-up, whose second part (what the frames up to
+    the first pose do not use) runs once the first pose is written) and ``elapsed_s`` / ``fps`` (the frame
+    loop alone, without that part).
     """
     t0_wall = time.perf_counter() if t_command is None else float(t_command)
     from concurrent.futures import ThreadPoolExecutor
@@ -310,8 +311,9 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
     cv_threads_before = cv2.getNumThreads()
     if cfg.cv_threads is not None:
         cv2.setNumThreads(int(cfg.cv_threads))
-    # numba kernels compile (or load from cache) outside the timed loop; the window solve only once the first
-    # pose is written (the frames up to it need none of it)
+    # numba kernels compile (or load from cache) outside the timed loop; what the frames up to the first pose
+    # do not use (the rotation fit, the five-point fallback, the ground plane, the window solve) only once it is
+    # written
     warmup_s, warm_rest = _warm_up(cfg, progress)
     bar = _Progress(n, progress)
     stats = MetricsSink(bar)
@@ -376,7 +378,7 @@ def run_sequence(seq, cfg, out: Path, *, start: int = 0, max_frames: int | None 
             write_error = exc
         except Exception as exc:  # never lose what was written because of this
             print(f"warning: could not write held frames: {exc}", file=sys.stderr)
-        if warm_rest is not None:  # no pose was written: nothing needs the window solves compiled now
+        if warm_rest is not None:  # no pose was written: nothing needs the rest compiled now
             warm_rest.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
         elapsed = time.perf_counter() - t_start
@@ -452,30 +454,30 @@ def _why(exc: OSError) -> str:
 
 
 #: seconds `vo run` spends compiling on an empty cache on 2 cores (CPU seconds; the wall clock is that or more):
-#: before its first pose (ransac's kernels, the pose on the map, the track alignment; scripts/bench_cold_start.py
-#: --only-vo) and, with the window backend, after it (the window solve, before the next frame:
-#: vo.bundle_lm.warm_up_window on an empty cache); only quoted in the notice
-VO_COLD_COMPILE_S = 40
-VO_COLD_AFTER_FIRST_S = 8
+#: before its first pose (ransac's kernels for a moving camera, the pose on the map, the track alignment:
+#: vo.pipeline.warm_up(cfg, "first"); scripts/bench_cold_start.py --only-vo) and after it, before the next frame
+#: (the pure-rotation fit and the five-point fallback, the ground plane and, with the window backend, the window
+#: solve: warm_up(cfg, "rest") on an empty cache); only quoted in the notice
+VO_COLD_COMPILE_S = 30
+VO_COLD_AFTER_FIRST_S = 15
 
 
 def _warm_up(cfg, progress: bool):
-    """(seconds, rest): :func:`vo.pipeline.warm_up` without the window backend's window solve, and ``rest``,
-    None or a callable that compiles (or loads) that solve and returns its seconds (``rest.cancel()`` instead: not
-    needed); the loop calls it once its first pose is written (the frames up to it need none of them; a solve
-    that comes first compiles where it runs). One line on stderr when a numba kernel of ransac or vo has to
-    compile (an empty cache: numba reports compilations, which happen on cache misses only; nothing on a warm
-    start). Printed with --quiet too: it is neither the progress bar nor the summary."""
+    """(seconds, rest): :func:`vo.pipeline.warm_up` of what the frames up to the first pose use (stage
+    "first"), and ``rest``, a callable that compiles (or loads) the rest (stage "rest": the pure-rotation
+    fit, the five-point fallback, the ground plane, the window solve) and returns its seconds
+    (``rest.cancel()`` instead: not needed); the loop calls it once its first pose is written (the frames up
+    to it need none of them; a kernel that a frame before needs compiles where it runs). One line on stderr
+    when a numba kernel of ransac or vo has to compile (an empty cache: numba reports compilations, which
+    happen on cache misses only; nothing on a warm start). Printed with --quiet too: it is neither the
+    progress bar nor the summary."""
     from ransac._numba_cache import announce_compiles
-    from vo.pipeline import resolve_backend as rb
     from vo.pipeline import warm_up
 
-    window = rb(cfg) == "window"
-
     def notice():
-        after = f" and ~{VO_COLD_AFTER_FIRST_S} s after it" if window else ""
         print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s "
-              f"before the first pose{after}; cached afterwards) ...", file=sys.stderr, flush=True)
+              f"before the first pose and ~{VO_COLD_AFTER_FIRST_S} s after it; cached afterwards) ...",
+              file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
 
@@ -488,18 +490,8 @@ def _warm_up(cfg, progress: bool):
 
             event.unregister("numba:compile", listener)
 
-    if not window:
-        try:
-            return warm_up(cfg), None
-        finally:
-            _unregister()
-    from vo.bundle_lm import warm_up_pose, warm_up_window
-
     try:
-        t0 = time.perf_counter()
-        warm_up(replace(cfg, backend="none"))
-        warm_up_pose()  # tracking on the map needs it before the first pose
-        seconds = time.perf_counter() - t0
+        seconds = warm_up(cfg, "first")
     except BaseException:
         _unregister()
         raise
@@ -507,7 +499,7 @@ def _warm_up(cfg, progress: bool):
     def rest() -> float:
         t0 = time.perf_counter()
         try:
-            warm_up_window()
+            warm_up(cfg, "rest")
         finally:
             _unregister()
         return time.perf_counter() - t0
