@@ -12,6 +12,10 @@ outliers, 1 px noise) and for a second call on another problem (the steady state
     python scripts/bench_cold_start.py --vo            # also `python -m vo run --max-frames 5 --no-rerun -q`:
                                                        # seconds (wall; CPU from /proc) until its first pose is
                                                        # written, cold and warm
+    python scripts/bench_cold_start.py --only-vo --vo-frames 30   # past the first pose (after frame 12 of the
+                                                       # default sequence; with 5 frames it is written at the end),
+                                                       # so that the warm-up's second stage runs; plus the run's
+                                                       # warmup_s and elapsed_s (metrics.json)
 
 Per-kernel compile time comes from numba's ``numba:compile`` events (fired on a cache miss only): "self" is
 a kernel's own time, without the kernels it compiled while typing its callers' calls. The count of
@@ -122,13 +126,13 @@ def run_child(cache_dir: str, profile: bool) -> dict:
     return out
 
 
-def run_vo(cache_dir: str, out_dir: str) -> dict:
+def run_vo(cache_dir: str, out_dir: str, frames: int = 5) -> dict:
     """Seconds from the command's start until the first pose line is in trajectory_tum.txt, and the whole run."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
     traj = Path(out_dir) / "trajectory_tum.txt"
     if traj.exists():
         traj.unlink()
-    cmd = [sys.executable, "-m", "vo", "run", "--max-frames", "5", "--no-rerun", "-q", "--out", out_dir]
+    cmd = [sys.executable, "-m", "vo", "run", "--max-frames", str(frames), "--no-rerun", "-q", "--out", out_dir]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = first_cpu = None
@@ -143,8 +147,12 @@ def run_vo(cache_dir: str, out_dir: str) -> dict:
     out, err = p.communicate()
     if first is None and traj.exists():
         first = total  # written (and closed) at the end only
+    try:
+        metrics = json.loads((Path(out_dir) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        metrics = {}
     return {"first_pose_s": first, "first_pose_cpu_s": first_cpu, "total_s": total, "rc": p.returncode,
-            "stderr": err.strip()}
+            "warmup_s": metrics.get("warmup_s"), "elapsed_s": metrics.get("elapsed_s"), "stderr": err.strip()}
 
 
 def _cpu_s(pid: int):
@@ -203,6 +211,7 @@ def main():
     ap.add_argument("--warm", type=int, default=1, help="warm runs after the cold one (default 1)")
     ap.add_argument("--vo", action="store_true", help="also time `vo run` cold and warm (its own empty cache)")
     ap.add_argument("--only-vo", action="store_true", help="only the `vo run` timing")
+    ap.add_argument("--vo-frames", type=int, default=5, help="--max-frames of the `vo run` timing (default 5)")
     ap.add_argument("--top", type=int, default=25, help="kernels listed with --profile (default 25)")
     ap.add_argument("--json", default=None, help="write all numbers here")
     args = ap.parse_args()
@@ -217,14 +226,18 @@ def main():
     if args.vo:
         with tempfile.TemporaryDirectory(prefix="numba-cold-vo-") as cache, \
                 tempfile.TemporaryDirectory(prefix="vo-out-") as out_dir:
-            vc = run_vo(cache, out_dir)
-            vw = run_vo(cache, out_dir)
+            vc = run_vo(cache, out_dir, args.vo_frames)
+            vw = run_vo(cache, out_dir, args.vo_frames)
         report["vo"] = {"cold": vc, "warm": vw}
         cpu = [f" ({v['first_pose_cpu_s']:.1f} s CPU)" if v["first_pose_cpu_s"] is not None else ""
                for v in (vc, vw)]
-        print(f"\nvo run --max-frames 5 --no-rerun -q: first pose cold {vc['first_pose_s']:.1f} s{cpu[0]} "
-              f"(whole run {vc['total_s']:.1f} s, rc {vc['rc']}), warm {vw['first_pose_s']:.1f} s{cpu[1]} "
+        print(f"\nvo run --max-frames {args.vo_frames} --no-rerun -q: first pose cold {vc['first_pose_s']:.1f} s"
+              f"{cpu[0]} (whole run {vc['total_s']:.1f} s, rc {vc['rc']}), warm {vw['first_pose_s']:.1f} s{cpu[1]} "
               f"(whole run {vw['total_s']:.1f} s)")
+        for name, v in (("cold", vc), ("warm", vw)):
+            if v["warmup_s"] is not None:
+                print(f"  {name}: metrics.json warmup_s {v['warmup_s']:.1f}, elapsed_s (frame loop) "
+                      f"{v['elapsed_s']:.2f}")
         if vc["stderr"]:
             print("  vo run stderr (cold):", vc["stderr"].replace("\n", "\n    "))
     if args.json:

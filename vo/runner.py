@@ -453,13 +453,14 @@ def _why(exc: OSError) -> str:
     return str(exc.strerror or exc) if not exc.filename else f"{exc.strerror or exc}: {exc.filename}"
 
 
-#: seconds `vo run` spends compiling on an empty cache on 2 cores (CPU seconds; the wall clock is that or more):
-#: before its first pose (ransac's kernels for a moving camera, the pose on the map, the track alignment:
-#: vo.pipeline.warm_up(cfg, "first"); scripts/bench_cold_start.py --only-vo) and after it, before the next frame
-#: (the pure-rotation fit and the five-point fallback, the ground plane and, with the window backend, the window
-#: solve: warm_up(cfg, "rest") on an empty cache); only quoted in the notice
-VO_COLD_COMPILE_S = 30
-VO_COLD_AFTER_FIRST_S = 15
+#: seconds `vo run` spends compiling on an empty cache on 2 cores (CPU seconds; the wall clock is that or more), by
+#: backend: before its first pose (ransac's kernels for a moving camera, the pose on the map, the track alignment:
+#: vo.pipeline.warm_up(cfg, "first"), 30.6 s with the window backend, 26.1 s without) and after it, before the next
+#: frame (the pure-rotation fit and the five-point fallback, the ground plane and, with the window backend, the
+#: window solve: warm_up(cfg, "rest"), 14.6 s / 8.2 s); measured in one process on an empty cache, helper off
+#: (RANSAC_PARALLEL_COMPILE=0); only quoted in the notice
+VO_COLD_COMPILE_S = {"window": 30, "none": 25}
+VO_COLD_AFTER_FIRST_S = {"window": 15, "none": 8}
 
 
 def _warm_up(cfg, progress: bool):
@@ -472,12 +473,15 @@ def _warm_up(cfg, progress: bool):
     happen on cache misses only; nothing on a warm start). Printed with --quiet too: it is neither the
     progress bar nor the summary."""
     from ransac._numba_cache import announce_compiles
+    from vo.pipeline import resolve_backend as rb
     from vo.pipeline import warm_up
 
+    backend = "window" if rb(cfg) == "window" else "none"
+
     def notice():
-        print(f"compiling numba kernels (first run after an install or a source change, ~{VO_COLD_COMPILE_S} s "
-              f"before the first pose and ~{VO_COLD_AFTER_FIRST_S} s after it; cached afterwards) ...",
-              file=sys.stderr, flush=True)
+        print(f"compiling numba kernels (first run after an install or a source change, "
+              f"~{VO_COLD_COMPILE_S[backend]} s before the first pose and ~{VO_COLD_AFTER_FIRST_S[backend]} s after "
+              "it; cached afterwards) ...", file=sys.stderr, flush=True)
 
     listener = announce_compiles(notice, ("ransac", "vo"))
 
