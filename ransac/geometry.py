@@ -447,7 +447,7 @@ def _parallax_sin2(R, u1, v1, u2, v2):
     return (q0 * q0 + q1 * q1 + q2 * q2) / ((u1 * u1 + v1 * v1 + 1.0) * (b0 * b0 + b1 * b1 + b2 * b2))
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def sampson_terms(E, u1, v1, u2, v2):
     """(e, den) of one correspondence: e = x2^T E x1 and den = (E x1)_0^2 + (E x1)_1^2 + (E^T x2)_0^2 +
     (E^T x2)_1^2, so the Sampson distance is |e| / sqrt(den) (compiled helper of the fused kernels)."""

@@ -53,7 +53,7 @@ def _upper_b(x, dof):
     return 0.5 * _SQRT_PI * math.erfc(s) + s * math.exp(-x)
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def magsac_constants(threshold, dof, k):
     """(tau^2, 1 / (2 sigma_max^2), Gamma_b(k^2/2), scale) with scale making the outlier loss tau^2."""
     sigma2 = (threshold / k) ** 2

@@ -15,7 +15,7 @@ __all__ = ["real_roots", "real_roots_ws", "make_root_work", "sturm_chain", "stur
 _MAXDEG = 16
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def horner(c, deg, x):
     """p(x) and p'(x) for coefficients c[0..deg] (low degree first)."""
     p = c[deg]
@@ -39,7 +39,7 @@ def _strip(c, deg, rel):
     return deg
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def sturm_chain(c, deg, S, degs, r):
     """Build the Sturm sequence of p = c[0..deg] into rows of S; returns its length.
 
@@ -91,7 +91,7 @@ def sturm_chain(c, deg, S, degs, r):
     return n
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def sturm_count(S, degs, n, x):
     """Number of sign changes of the Sturm sequence at x (zeros skipped)."""
     changes = 0
@@ -200,7 +200,7 @@ def _roots_in(c, deg, lo0, hi0, out, nout, S, degs, r, stk, stv):
     return nout
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def make_root_work(d):
     """Workspace tuple for :func:`real_roots_ws` with polynomials of degree <= d."""
     return (np.zeros((d + 1, d + 1)), np.zeros(d + 1, dtype=np.int64), np.zeros(d + 1), np.zeros(d + 1),
@@ -216,7 +216,7 @@ def real_roots(c):
     return ws[6][:k].copy(), ws[7][:k].copy()
 
 
-@nb.njit(cache=True, nogil=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@nb.njit(cache=True, nogil=True)
 def real_roots_ws(c, ws):
     """Number k of real roots of the polynomial c (low degree first), written to ws[6][:k] (roots) and
     ws[7][:k] (flags); ws from :func:`make_root_work`.
