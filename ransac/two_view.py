@@ -33,6 +33,7 @@ triangulation.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -179,6 +180,30 @@ class FundamentalOptions:
     #: ... the labelling's data term reaches to this multiple of the threshold (OpenCV's GC uses 1.5): a row
     #: between the threshold and it is no returned inlier, but its label supports its neighbours
     coherence_band: float = 1.5
+
+    def __post_init__(self):
+        def bad(name, rule):
+            raise ValueError(f"FundamentalOptions.{name} must be {rule}, got {getattr(self, name)!r}")
+
+        def number(x, lo, strict):
+            return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and \
+                (x > lo if strict else x >= lo)
+
+        for name in ("nonlinear", "oriented"):
+            if not isinstance(getattr(self, name), bool):
+                bad(name, "True or False")
+        for name in ("nonlinear_loss_scale", "lo_near_best", "coherence_lambda"):
+            v = getattr(self, name)
+            if v is not None and not number(v, 0.0, strict=True):
+                bad(name, "a finite number > 0 or None")
+        if not number(self.oriented_epipole_band, 0.0, strict=False):
+            bad("oriented_epipole_band", "a finite number >= 0")
+        if not number(self.coherence_band, 1.0, strict=False):
+            bad("coherence_band", "a finite number >= 1 (the data term must reach the threshold)")
+        for name, lo in (("coherence_neighbours", 1), ("lo_final_iterations", 0), ("pretest_rows", 0)):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+                bad(name, f"an integer >= {lo}")
 
 
 DEFAULT_RELATIVE_POSE_OPTIONS = RelativePoseOptions()
@@ -732,7 +757,8 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
     RANSAC scoring an inlier must also satisfy the oriented epipolar constraint (``FundamentalOptions.oriented``:
     a row on the other side of the epipoles is an outlier however close to its line), and the returned mask keeps
     only the rows within the threshold that a spatial-coherence labelling (``FundamentalOptions.coherence_lambda``:
-    the neighbours in (x1, y1, x2, y2) of a mismatch are mostly outliers) keeps. ``scoring="magsac"`` (an engine
+    the neighbours in (x1, y1, x2, y2) of a mismatch are mostly outliers) keeps: ``info["coherence_removed"]``
+    counts the rows it removed, and a mask it empties is ``success=False``. ``scoring="magsac"`` (an engine
     option) treats ``threshold`` as the largest plausible inlier residual (docs/thresholds.md).
     ``options``: a :class:`FundamentalOptions` (None = the documented defaults).
     Engine options (``engine_kw``, passed to :func:`ransac.ransac`, see there): scoring, min_iterations,
@@ -766,18 +792,30 @@ def find_fundamental(pts1, pts2, *, threshold=1.0, confidence=0.999, max_iterati
                              oriented_radius=o.oriented_epipole_band * threshold)
     res = _run_engine(data, model, threshold, rng, opts)
     inl = np.zeros(n, bool) if res.inliers is None else np.asarray(res.inliers, bool)
-    if o.coherence_lambda is not None and not magsac and res.model is not None and inl.any():
+    F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
+    success, message, degenerate = bool(res.success and F is not None), res.message, res.degenerate
+    info = dict(_res_get(res, "info", {}) or {})
+    if o.coherence_lambda is not None and not magsac and F is not None and inl.any():
+        from ransac.engine import loop_message
         from ransac.models._coherence import coherent_mask
 
-        r = model.residuals(np.asarray(res.model, dtype=np.float64)[None], data)[0]
-        inl = inl & coherent_mask(data, r, threshold, o.coherence_neighbours, o.coherence_lambda, o.coherence_band)
-    F = None if res.model is None else np.asarray(res.model, dtype=np.float64)
+        r = model.residuals(F[None], data)[0]
+        kept = inl & coherent_mask(data, r, threshold, o.coherence_neighbours, o.coherence_lambda, o.coherence_band)
+        info["coherence_removed"] = removed = int(inl.sum() - kept.sum())
+        inl = kept
+        if removed and success:
+            message = loop_message(res.stop_reason, int(res.num_iterations), opts["max_iterations"],
+                                   opts["confidence"], int(inl.sum()), n) + \
+                f" after the spatial-coherence mask removed {removed} within the threshold"
+        if not inl.any():
+            success, degenerate = False, "no_coherent_inliers"
+            message = f"the spatial-coherence mask removed all {removed} inliers of the model; no model returned"
+            F = None
     if F is not None:
         F = F / np.linalg.norm(F)
     return FundamentalResult(F, inl, int(inl.sum()), float(inl.mean()) if n else 0.0, int(res.num_iterations),
-                             int(_res_get(res, "num_models", 0)), bool(res.success and F is not None),
-                             res.message, res.stop_reason, time.perf_counter() - t0, res.degenerate,
-                             dict(_res_get(res, "info", {}) or {}))
+                             int(_res_get(res, "num_models", 0)), success, message, res.stop_reason,
+                             time.perf_counter() - t0, degenerate, info)
 
 
 def estimate_relative_pose(pts1, pts2, K1, K2=None, *, threshold=1.0, confidence=0.999, max_iterations=10000,

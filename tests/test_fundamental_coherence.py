@@ -114,3 +114,22 @@ def test_spatially_random_minority_inliers_are_kept():
     ptr, nbr = knn_graph(pts, 8)
     potts, _ = coherent_labels(r, 1.0, 1.5, 0.15, ptr, nbr, 20, 0.5)
     assert potts[inl].mean() < 0.5
+
+
+def test_message_and_info_count_the_mask_after_the_coherence_labelling():
+    p1, p2, _ = _scene(np.random.default_rng(0))
+    r = ransac.find_fundamental(p1, p2, threshold=1.0, seed=0)
+    off = ransac.find_fundamental(p1, p2, threshold=1.0, seed=0,
+                                  options=ransac.FundamentalOptions(coherence_lambda=None))
+    assert r.info["coherence_removed"] == off.num_inliers - r.num_inliers > 0
+    assert f"({r.num_inliers}/{len(p1)} inliers)" in r.message and "coherence" in r.message
+
+
+@pytest.mark.parametrize("kw", [dict(coherence_lambda=float("nan")), dict(coherence_lambda=-1.0),
+                                dict(coherence_band=0.5), dict(coherence_neighbours=2.7),
+                                dict(oriented_epipole_band=-2.0), dict(oriented="yes")])
+def test_bad_fundamental_options_are_one_value_error_naming_the_field(kw):
+    from ransac.two_view import FundamentalOptions
+
+    with pytest.raises(ValueError, match=f"FundamentalOptions.{next(iter(kw))} must be"):
+        FundamentalOptions(**kw)

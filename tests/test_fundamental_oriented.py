@@ -80,4 +80,4 @@ def test_oriented_kernels():
     rm = oriented_residuals_kernel(np.ascontiguousarray(Fm), x1, x2, 1.0, 0.0)
     # every solution that explains all 7 exactly and also the other true points is dropped
     fits_all = (np.nan_to_num(rm[:, true], posinf=1e9) < 1e-3).all(axis=1)
-    assert not (keep & fits_all).any()
+    assert fits_all.any() and not (keep & fits_all).any()

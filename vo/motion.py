@@ -13,9 +13,9 @@ from vo.pipeline import _inv
 
 @dataclass
 class MotionState:
-    """The last frame's pose, the motion into it (the constant-velocity guess of the next), the last first
-    pair's or keyframe step's length, and the scene's median depth at the newest keyframe (the scale
-    prior after a break)."""
+    """The last frame's pose, the motion into it (the constant-velocity guess of the next), the baseline
+    length of the newest segment's first pair (the step a failed frame reports, and a break's fallback
+    scale), and the scene's median depth at the newest keyframe (the scale prior after a break)."""
 
     T_prev: np.ndarray | None = None
     velocity: np.ndarray = field(default_factory=lambda: np.eye(4))

@@ -459,7 +459,7 @@ def _why(exc: OSError) -> str:
 #: frame (the pure-rotation fit and the five-point fallback, the ground plane and, with the window backend, the
 #: window solve: warm_up(cfg, "rest"), 14.6 s / 8.2 s); measured in one process on an empty cache, helper off
 #: (RANSAC_PARALLEL_COMPILE=0); only quoted in the notice
-VO_COLD_COMPILE_S = {"window": 30, "none": 25}
+VO_COLD_COMPILE_S = {"window": 30, "none": 26}
 VO_COLD_AFTER_FIRST_S = {"window": 15, "none": 8}
 
 

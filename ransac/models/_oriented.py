@@ -125,8 +125,8 @@ def _score_one(F, u1, v1, u2, v2, t2, R2):
 @nb.njit(cache=True, nogil=True)
 def oriented_score_kernel(Fs, x1, x2, threshold, msac, radius):
     """(cost (M,), inlier count (M,)) of each F over the points with the oriented constraint: the MSAC cost
-    sum(min(r^2, t^2)) of the better side, a point of the other side costing t^2 (``msac=False``: cost =
-    -count of the side with more inliers). Inlier: r < threshold and not on the other side."""
+    sum(min(r^2, t^2)) of the better side (lower cost), a point of the other side costing t^2 (``msac=False``:
+    cost = -count of inliers on that same side). Inlier: r < threshold and not on the other side."""
     M = Fs.shape[0]
     u1 = np.ascontiguousarray(x1[:, 0])
     v1 = np.ascontiguousarray(x1[:, 1])
@@ -143,8 +143,8 @@ def oriented_score_kernel(Fs, x1, x2, threshold, msac, radius):
                 cost[m], ninl[m] = cp, kp
             else:
                 cost[m], ninl[m] = cn, kn
-        else:
-            k = max(kp, kn)
+        else:  # the count of the side of lower MSAC cost, the side the mask and the residuals use
+            k = kp if cp <= cn else kn
             cost[m], ninl[m] = -float(k), k
     return cost, ninl
 
