@@ -6,6 +6,7 @@ import pytest
 
 from ransac.models.circle import CircleModel
 from ransac.models.homography import HomographyModel
+from ransac.models.line import LineModel
 from ransac.models.plane import PlaneModel
 from ransac.models.rigid import RigidModel
 from ransac.scoring import cost_from_residuals
@@ -26,10 +27,14 @@ def cases():
     H = np.tile(np.eye(3), (5, 1, 1)) + rng.normal(0, 1e-3, (5, 3, 3))
     x1 = rng.uniform(0, 500, (2100, 2))
     yield HomographyModel("sampson"), np.hstack([x1, x1 + rng.normal(0, 2, x1.shape)]), H, 2.0
+    yield HomographyModel("transfer"), np.hstack([x1, x1 + rng.normal(0, 2, x1.shape)]), H, 2.0
+    a = rng.uniform(0, np.pi, 5)
+    lines = np.column_stack([np.cos(a), np.sin(a), rng.normal(0, 0.5, 5)])
+    yield LineModel(), rng.normal(0, 2, (2100, 2)), lines, 0.5
 
 
 @pytest.mark.parametrize("scoring", ["msac", "ransac"])
-@pytest.mark.parametrize("model, data, models, t", list(cases()), ids=["circle", "plane", "rigid", "homography"])
+@pytest.mark.parametrize("model, data, models, t", list(cases()), ids=["circle", "plane", "rigid", "homography-sampson", "homography-transfer", "line"])
 def test_score_hook_equals_residual_scoring(model, data, models, t, scoring):
     want_cost, want_n = cost_from_residuals(model.residuals(models, data), t, scoring, counts=True)
     cost, n = model.score(models, data, t, scoring)

@@ -4,43 +4,24 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ransac.models._score import score_kernel
 from ransac.models.homography import kernel_layout
 
-# reassociation lets the reductions vectorise; no nnan/ninf so NaN still counts as an outlier
-_FM = {"reassoc", "contract", "arcp", "nsz"}
 #: points per block: a block of rows stays in L1 while every model is scored on it
 _BLOCK = 1024
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy")
-def _score_kernel(P, X, t2, msac, cost, count):
-    """MSAC cost sum(min(r^2, t^2)) (or -#inliers) and inlier counts of circles P (M, 3) on X (N, 2)."""
-    M = P.shape[0]
-    N = X.shape[0]
-    for m in range(M):
-        cost[m] = 0.0
-        count[m] = 0
-    for start in range(0, N, _BLOCK):
-        end = min(N, start + _BLOCK)
-        for m in range(M):
-            cx = P[m, 0]
-            cy = P[m, 1]
-            rad = P[m, 2]
-            acc = 0.0
-            k = 0
-            for i in range(start, end):
-                dx = X[i, 0] - cx
-                dy = X[i, 1] - cy
-                r = np.sqrt(dx * dx + dy * dy) - rad
-                r2 = r * r
-                inl = r2 <= t2          # False for NaN
-                acc += r2 if inl else t2
-                k += inl
-            cost[m] += acc
-            count[m] += k
-    if not msac:
-        for m in range(M):
-            cost[m] = -float(count[m])
+@numba.njit(inline="always")
+def _residual2(p, X, i):
+    """Squared distance (| ||x - c|| - r |)^2 of point row i to circle p = (cx, cy, r)."""
+    dx = X[i, 0] - p[0]
+    dy = X[i, 1] - p[1]
+    r = np.sqrt(dx * dx + dy * dy) - p[2]
+    return r * r
+
+
+#: cost and inlier count of circles P (M, 3) on points X (N, 2) (ransac.models._score)
+_score_kernel = score_kernel("circle_score", _residual2, _BLOCK, module=__name__)
 
 
 # a sample whose doubled triangle area is below this fraction of the product of
@@ -175,5 +156,5 @@ class CircleModel:
         X = kernel_layout(data, 2)
         cost = np.empty(len(P))
         count = np.empty(len(P), dtype=np.int64)
-        _score_kernel(P, X, float(threshold) ** 2, scoring == "msac", cost, count)
+        _score_kernel(P, X, float(threshold) ** 2, scoring == "msac", np.inf, cost, count)
         return cost, count

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ransac.models._score import score_kernel
 from ransac.solvers.dlt import four_point_rows_ok, homography_4pt_rows, homography_dlt_rows, inverse_flat
 
 _RESIDUALS = ("transfer", "sampson")
@@ -75,30 +76,27 @@ def _residuals_kernel(Hf, Gf, X, mode, out):
             out[m, i] = np.sqrt(r2) if r2 >= 0.0 else np.inf
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy")
-def _score_kernel(Hf, Gf, X, t2, mode, msac, cost, count):
-    M = Hf.shape[0]
-    N = X.shape[0]
-    for m in range(M):
-        cost[m] = 0.0
-        count[m] = 0
-    for start in range(0, N, _BLOCK):
-        end = min(N, start + _BLOCK)
-        for m in range(M):
-            h = Hf[m]
-            g = Gf[m]
-            c = 0.0
-            k = 0
-            for i in range(start, end):
-                r2 = _res2(h, g, X[i, 0], X[i, 1], X[i, 2], X[i, 3], mode)
-                inl = r2 <= t2          # False for NaN
-                c += r2 if inl else t2
-                k += 1 if inl else 0
-            cost[m] += c
-            count[m] += k
-    if not msac:
-        for m in range(M):
-            cost[m] = -float(count[m])
+@numba.njit(inline="always")
+def _pair(P, m):
+    return P[0][m], P[1][m]
+
+
+@numba.njit(inline="always")
+def _transfer2(p, X, i):
+    """Squared transfer error of row i; p = (H, H^-1) flattened."""
+    return _res2(p[0], p[1], X[i, 0], X[i, 1], X[i, 2], X[i, 3], 0)
+
+
+@numba.njit(inline="always")
+def _sampson2(h, X, i):
+    """Squared Sampson distance of row i; h = H flattened."""
+    return _res2(h, h, X[i, 0], X[i, 1], X[i, 2], X[i, 3], 1)
+
+
+#: cost and inlier count of homographies on correspondences X (N, 4), per residual (ransac.models._score):
+#: transfer takes P = (H (M, 9), H^-1 (M, 9)), Sampson P = H (M, 9)
+_score_kernels = (score_kernel("homography_transfer_score", _transfer2, _BLOCK, params=_pair, module=__name__),
+                  score_kernel("homography_sampson_score", _sampson2, _BLOCK, module=__name__))
 
 
 def kernel_layout(data, d: int) -> np.ndarray:
@@ -166,5 +164,6 @@ class HomographyModel:
         H, Hi, X = self._prepare(models, data)
         cost = np.empty(len(H))
         count = np.empty(len(H), dtype=np.int64)
-        _score_kernel(H, Hi, X, float(threshold) ** 2, self._mode, scoring == "msac", cost, count)
+        P = (H, Hi) if self._mode == 0 else H
+        _score_kernels[self._mode](P, X, float(threshold) ** 2, scoring == "msac", np.inf, cost, count)
         return cost, count

@@ -9,45 +9,22 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# reassociation lets the reductions vectorise; no nnan/ninf so NaN still counts as an outlier
-_FM = {"reassoc", "contract", "arcp", "nsz"}
+from ransac.models._score import score_kernel
+
 #: points per block: a block of rows stays in L1 while every model is scored on it
 _BLOCK = 1024
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy")
-def _score_kernel(L, X, t2, msac, bound, cost, count):
-    """MSAC cost sum(min(r^2, t^2)) (or -#inliers) and inlier counts of lines L (M, 3) on X (N, 2).
+@numba.njit(inline="always")
+def _residual2(p, X, i):
+    """Squared distance (a x + b y + c)^2 of point row i to line p = (a, b, c)."""
+    r = p[0] * X[i, 0] + p[1] * X[i, 1] + p[2]
+    return r * r
 
-    MSAC only: a line whose partial cost exceeds ``bound`` after a block is not scored further
-    (its cost and count are then partial: the cost is a lower bound, already above ``bound``).
-    """
-    M = L.shape[0]
-    N = X.shape[0]
-    for m in range(M):
-        cost[m] = 0.0
-        count[m] = 0
-    for start in range(0, N, _BLOCK):
-        end = min(N, start + _BLOCK)
-        for m in range(M):
-            if msac and cost[m] > bound:
-                continue
-            a = L[m, 0]
-            b = L[m, 1]
-            c = L[m, 2]
-            acc = 0.0
-            k = 0
-            for i in range(start, end):
-                r = a * X[i, 0] + b * X[i, 1] + c
-                r2 = r * r
-                inl = r2 <= t2          # False for NaN
-                acc += r2 if inl else t2
-                k += inl
-            cost[m] += acc
-            count[m] += k
-    if not msac:
-        for m in range(M):
-            cost[m] = -float(count[m])
+
+#: cost and inlier count of lines L (M, 3) on points X (N, 2), with the early exit on ``bound``
+#: (ransac.models._score)
+_score_kernel = score_kernel("line_score", _residual2, _BLOCK, module=__name__)
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -8,46 +8,26 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ransac.models._score import score_kernel
 from ransac.models.homography import kernel_layout
 
 # |sin| of the angle between the two edge vectors of a sample below this counts as collinear
 _COLLINEAR_SIN = 1e-9
 
 
-# reassociation lets the reductions vectorise; no nnan/ninf so NaN still counts as an outlier
-_FM = {"reassoc", "contract", "arcp", "nsz"}
 #: points per block: a block of rows stays in L1 while every model is scored on it
 _BLOCK = 1024
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy")
-def _score_kernel(P, X, t2, msac, cost, count):
-    """MSAC cost sum(min(r^2, t^2)) (or -#inliers) and inlier counts of planes P (M, 4) on X (N, 3)."""
-    M = P.shape[0]
-    N = X.shape[0]
-    for m in range(M):
-        cost[m] = 0.0
-        count[m] = 0
-    for start in range(0, N, _BLOCK):
-        end = min(N, start + _BLOCK)
-        for m in range(M):
-            a = P[m, 0]
-            b = P[m, 1]
-            c = P[m, 2]
-            d = P[m, 3]
-            acc = 0.0
-            k = 0
-            for i in range(start, end):
-                r = a * X[i, 0] + b * X[i, 1] + c * X[i, 2] + d
-                r2 = r * r
-                inl = r2 <= t2          # False for NaN
-                acc += r2 if inl else t2
-                k += inl
-            cost[m] += acc
-            count[m] += k
-    if not msac:
-        for m in range(M):
-            cost[m] = -float(count[m])
+@numba.njit(inline="always")
+def _residual2(p, X, i):
+    """Squared distance (n . x + d)^2 of point row i to plane p = (nx, ny, nz, d)."""
+    r = p[0] * X[i, 0] + p[1] * X[i, 1] + p[2] * X[i, 2] + p[3]
+    return r * r
+
+
+#: cost and inlier count of planes P (M, 4) on points X (N, 3) (ransac.models._score)
+_score_kernel = score_kernel("plane_score", _residual2, _BLOCK, module=__name__)
 
 
 @numba.njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -223,5 +203,5 @@ class PlaneModel:
         X = kernel_layout(data, 3)
         cost = np.empty(len(P))
         count = np.empty(len(P), dtype=np.int64)
-        _score_kernel(P, X, float(threshold) ** 2, scoring == "msac", cost, count)
+        _score_kernel(P, X, float(threshold) ** 2, scoring == "msac", np.inf, cost, count)
         return cost, count

@@ -8,54 +8,35 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ransac.models._score import score_kernel
 from ransac.models.homography import kernel_layout
 from ransac.solvers.kabsch import kabsch, to_matrix
 
 
-# reassociation lets the reductions vectorise; no nnan/ninf so NaN still counts as an outlier
-_FM = {"reassoc", "contract", "arcp", "nsz"}
 #: pairs per block: a block of rows stays in L1 while every model is scored on it
 _BLOCK = 512
 
 
-@numba.njit(cache=True, fastmath=_FM, error_model="numpy")
-def _score_kernel(T, X, t2, msac, cost, count):
-    """MSAC cost sum(min(r^2, t^2)) (or -#inliers) and inlier counts of transforms T (M, 4, 4) on X (N, 6)."""
-    M = T.shape[0]
-    N = X.shape[0]
-    for m in range(M):
-        cost[m] = 0.0
-        count[m] = 0
-    for start in range(0, N, _BLOCK):
-        end = min(N, start + _BLOCK)
-        for m in range(M):
-            r00 = T[m, 0, 0]
-            r01 = T[m, 0, 1]
-            r02 = T[m, 0, 2]
-            r10 = T[m, 1, 0]
-            r11 = T[m, 1, 1]
-            r12 = T[m, 1, 2]
-            r20 = T[m, 2, 0]
-            r21 = T[m, 2, 1]
-            r22 = T[m, 2, 2]
-            tx = T[m, 0, 3]
-            ty = T[m, 1, 3]
-            tz = T[m, 2, 3]
-            acc = 0.0
-            k = 0
-            for i in range(start, end):
-                ex = r00 * X[i, 0] + r01 * X[i, 1] + r02 * X[i, 2] + tx - X[i, 3]
-                ey = r10 * X[i, 0] + r11 * X[i, 1] + r12 * X[i, 2] + ty - X[i, 4]
-                ez = r20 * X[i, 0] + r21 * X[i, 1] + r22 * X[i, 2] + tz - X[i, 5]
-                r2 = ex * ex + ey * ey + ez * ez
-                inl = r2 <= t2          # False for NaN
-                acc += r2 if inl else t2
-                k += inl
-            cost[m] += acc
-            count[m] += k
-    if not msac:
-        for m in range(M):
-            cost[m] = -float(count[m])
+@numba.njit(inline="always")
+def _params(T, m):
+    # the 12 entries as scalars: indexing the (4, 4) view in the point loop lets LLVM reassociate
+    # the sums differently (costs not bit-identical to this form), at the same speed
+    return (T[m, 0, 0], T[m, 0, 1], T[m, 0, 2], T[m, 1, 0], T[m, 1, 1], T[m, 1, 2],
+            T[m, 2, 0], T[m, 2, 1], T[m, 2, 2], T[m, 0, 3], T[m, 1, 3], T[m, 2, 3])
+
+
+@numba.njit(inline="always")
+def _residual2(p, X, i):
+    """Squared distance ||dst - (s R src + t)||^2 of pair row i under p = (s R row-major, t)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = p
+    ex = r00 * X[i, 0] + r01 * X[i, 1] + r02 * X[i, 2] + tx - X[i, 3]
+    ey = r10 * X[i, 0] + r11 * X[i, 1] + r12 * X[i, 2] + ty - X[i, 4]
+    ez = r20 * X[i, 0] + r21 * X[i, 1] + r22 * X[i, 2] + tz - X[i, 5]
+    return ex * ex + ey * ey + ez * ez
+
+
+#: cost and inlier count of transforms T (M, 4, 4) on pairs X (N, 6) (ransac.models._score)
+_score_kernel = score_kernel("rigid_score", _residual2, _BLOCK, params=_params, module=__name__)
 
 
 class RigidModel:
@@ -127,7 +108,7 @@ class RigidModel:
         X = kernel_layout(data, 6)
         cost = np.empty(len(T))
         count = np.empty(len(T), dtype=np.int64)
-        _score_kernel(T, X, float(threshold) ** 2, scoring == "msac", cost, count)
+        _score_kernel(T, X, float(threshold) ** 2, scoring == "msac", np.inf, cost, count)
         return cost, count
 
 
