@@ -80,11 +80,8 @@ class RelativePoseOptions:
     #: after the refinement at scale = threshold (and the local search), a second one at the measured noise:
     #: loss scale s = this x sigma, sigma = 1.4826 x the median |Sampson residual| of the inliers in front
     #: (re-measured each round; rounds kept only when they lower the truncated Cauchy cost at s, see
-    #: _polish_noise). Real matches are far tighter than a 1 px threshold assumes (Herz-Jesu SIFT: sigma
-    #: 0.1-0.3 px) with a sparse tail to the threshold that the scale-threshold Cauchy weighs almost fully;
-    #: measured on scripts/real_two_view.py (28 pairs, seeds 0-2) median rotation / direction error at
-    #: quarter scale 0.121-0.163 / 0.178-0.202 -> 0.092 / 0.142 deg (with search_few_inliers), half scale
-    #: 0.062-0.070 / 0.122-0.134 -> 0.043 / 0.114-0.119. None: off
+    #: _polish_noise): real matches are often far tighter than the threshold, with a sparse tail up to it
+    #: (docs/defaults.md). None: off
     refine_scale_sigmas: float | None = 2.0
     #: ... and only where s is below this multiple of the threshold (at sigma = threshold / 2, the synthetic
     #: benchmark's noise, s is the threshold already and this stage would only cost time)
@@ -113,9 +110,8 @@ class RelativePoseOptions:
     search_low_parallax: float = 6.0
     search_low_parallax_tier: tuple = (100, 2)
     #: ... and (samples, rounds) = the last two when the polished pose has fewer inliers than the first (and no
-    #: tier above applies): with so few points an all-inlier sample can still lead to a wrong basin; measured on
-    #: Herz-Jesu pair 2-7 at quarter scale (67 inliers of 124): 2.45 deg -> 0.09 deg rotation (PoseLib 0.09).
-    #: Below the ~95 inliers of bench_two_view's N = 200, 50% outliers cell, where it would cost ~1.5 ms
+    #: tier above applies): with so few points an all-inlier sample can still lead to a wrong basin
+    #: (docs/defaults.md). None: off
     search_few_inliers: tuple | None = (80, 80, 1)
     search_polish: int = 2
     search_band: float = 4.0
@@ -129,27 +125,20 @@ class RelativePoseOptions:
 
 @dataclass(frozen=True)
 class FundamentalOptions:
-    """Tuning of :func:`find_fundamental`, with the measured defaults (``options=FundamentalOptions(...)``)."""
+    """Tuning of :func:`find_fundamental`, with the measured defaults (``options=FundamentalOptions(...)``;
+    the measurements behind them: docs/defaults.md). Multiples are of the pixel threshold."""
     #: LO refits and the final refinement of F are polished by Levenberg-Marquardt on the Sampson error of
-    #: their rows (ransac.solvers.fundamental_lm) -- the linear eight-point fit minimises an algebraic error and
-    #: left the AdelaideRMF recall below OpenCV's at the same threshold (scripts/bench_f_labelled.py)
+    #: their rows (ransac.solvers.fundamental_lm); False: the linear eight-point fit (an algebraic error) only
     nonlinear: bool = True
-    #: ... with a Cauchy loss of scale (this x threshold) in that LM rather than least squares: the rows a refit
-    #: gets reach to the threshold (LO: 3x), and at full weight the outliers near it pulled F; measured mean F1
-    #: (seeds 0-2) at 1 / 1.5 / 2 / 3 / 4.5 / 6 px, least squares -> 0.5: 0.9611 / 0.9748 / 0.9787 / 0.9832 /
-    #: 0.9805 / 0.9797 -> 0.9606 / 0.9746 / 0.9808 / 0.9844 / 0.9818 / 0.9804 (1.0: 0.9611 / 0.9745 / 0.9801 /
-    #: 0.9841 / 0.9812 / 0.9799). None: least squares
+    #: ... with a Cauchy loss of scale (this x threshold) in that LM: the rows a refit gets reach to the
+    #: threshold (LO: 3x), and at full weight the outliers near it pull F. None: least squares
     nonlinear_loss_scale: float | None = 0.5
     #: (MSAC / RANSAC scoring) a batch without a new best still has its best candidate locally optimised when
-    #: its cost is within (1 + this) of the best (ransac.engine.LO_NEAR_MAX_RUNS): on the AdelaideRMF scenes the
-    #: search otherwise kept an LO-polished model of a worse basin (napierb, sene, elderhallb); measured mean
-    #: F1 over seeds 0-5 at 1 / 1.5 / 2 / 3 px: 0.9590 / 0.9730 / 0.9796 / 0.9828 -> 0.9617 / 0.9752 / 0.9787 /
-    #: 0.9826 (0.9618 / 0.9746 / 0.9791 / 0.9831 with the LO below). Not with scoring="magsac" (there it
-    #: lowered F1 at 3 px, 0.9845 -> 0.9828, seeds 0-2). None: off
+    #: its cost is within (1 + this) of the best (at most ransac.engine.LO_NEAR_MAX_RUNS times), so that the
+    #: search does not keep an LO-polished model of a worse basin. Not with scoring="magsac". None: off
     lo_near_best: float | None = 0.5
     #: with ``nonlinear``: LO threshold factors and final refits (ransac.refine.local_optimize) of the
-    #: LM-polished fits: two steps and one final refit, as for E (the engine's 4 + 3 linear refits took twice
-    #: the time for the same F1)
+    #: LM-polished fits: two steps and one final refit, as for E
     lo_factors: tuple = (3.0, 1.0)
     lo_final_iterations: int = 1
     #: engine pretest rows, min(this, N // 4) for N >= 200
@@ -158,8 +147,8 @@ class FundamentalOptions:
     #: that puts its own sample on both sides of its epipoles is dropped, and a correspondence on the other
     #: side than F's (the side of lower MSAC cost) is an outlier however close to its epipolar line -- no point
     #: in front of both cameras explains it -- in the scoring (MSAC / RANSAC), the LO and final refits and the
-    #: returned mask (docs/thresholds.md). Not with scoring="magsac" (there it raised F1 at 1.5-18 px, but most
-    #: at 6 px, so that 18 px fell 0.019 below the best; see docs/thresholds.md). False: the plain Sampson rule
+    #: returned mask (docs/thresholds.md). Not with scoring="magsac" (it would make magsac's F1 depend more on
+    #: the threshold, docs/defaults.md). False: the plain Sampson rule
     oriented: bool = True
     #: ... points within this multiple of the threshold of an epipole (either image) count on both sides: there
     #: the side is noise
@@ -170,10 +159,8 @@ class FundamentalOptions:
     #: k-NN graph in (x1, y1, x2, y2)), minimised by ICM, keeps it one -- a mismatch near its epipolar line whose
     #: nearest correspondences are outliers is dropped (where outliers are the majority the pairwise term is centred
     #: on the inlier ratio, so spatially random labels push nothing out). F is not changed, and no row beyond the
-    #: threshold becomes an inlier (docs/thresholds.md). Measured mean F1 (bench_f_labelled.py --seeds 0-2) at 1 /
-    #: 1.5 / 2 / 3 px: 0.9605 / 0.9747 / 0.9810 / 0.9845 -> 0.9622 / 0.9771 / 0.9831 / 0.9877, all precision
-    #: (docs/thresholds.md); synthetic scenes with uniform outliers (20-80 %) within -0.0003 .. +0.004.
-    #: The weight lambda of a disagreeing edge (the data term of an outlier is 1); None: off
+    #: threshold becomes an inlier (docs/thresholds.md). The weight lambda of a disagreeing edge (the data term
+    #: of an outlier is 1); None: off
     coherence_lambda: float | None = 0.15
     #: ... the neighbours per row of that graph (an edge when either row is among the other's k nearest)
     coherence_neighbours: int = 8
