@@ -8,16 +8,40 @@ source file of the package (path, size, mtime) and, when the fingerprint
 differs from the one stored beside the cache, drop all cached kernels so they
 are compiled afresh. Costs a few dozen ``stat`` calls; never raises.
 
+The cache is where numba puts it: with ``NUMBA_CACHE_DIR`` set, one folder per source folder D,
+``$NUMBA_CACHE_DIR/<name of D>_<sha1 of D's absolute path>`` (numba.core.caching.UserProvidedCacheLocator),
+else ``D/__pycache__``; the stamp lies in the package folder's cache folder, so each location has its own.
+
 Also the notice while kernels compile (:func:`announce_compiles`: numba's compile events, which fire on a
 cache miss only).
 """
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
-_PACKAGE = Path(__file__).resolve().parent
-_STAMP = _PACKAGE / "__pycache__" / "numba-sources.stamp"
+# unresolved, as numba names its cache folders after os.path.abspath of a module's file
+_PACKAGE = Path(os.path.abspath(os.path.dirname(__file__)))
+_STAMP_NAME = "numba-sources.stamp"
+
+
+def _numba_cache_root() -> str:
+    """numba's NUMBA_CACHE_DIR ('' when unset)."""
+    try:
+        from numba.core import config
+
+        return str(config.CACHE_DIR or "")
+    except Exception:
+        return os.environ.get("NUMBA_CACHE_DIR", "")
+
+
+def _cache_dir(folder: Path, root: str) -> Path:
+    """The folder numba caches the kernels of the modules in ``folder`` in (module docstring)."""
+    if not root:
+        return folder / "__pycache__"
+    path = os.path.abspath(str(folder))
+    return Path(root) / f"{os.path.basename(path)}_{hashlib.sha1(path.encode()).hexdigest()}"
 
 
 def _fingerprint() -> str:
@@ -32,15 +56,20 @@ def ensure_consistent_cache() -> bool:
     """Remove numba cache files if any source changed since they were written; True if it removed any."""
     try:
         fp = _fingerprint()
-        if _STAMP.is_file() and _STAMP.read_text().strip() == fp:
+        root = _numba_cache_root()
+        stamp = _cache_dir(_PACKAGE, root) / _STAMP_NAME
+        if stamp.is_file() and stamp.read_text().strip() == fp:
             return False
         removed = False
-        for pattern in ("*.nbi", "*.nbc"):
-            for f in _PACKAGE.rglob(f"__pycache__/{pattern}"):
-                f.unlink(missing_ok=True)
-                removed = True
-        _STAMP.parent.mkdir(exist_ok=True)
-        _STAMP.write_text(fp)
+        for top, dirs, _ in os.walk(_PACKAGE):
+            dirs[:] = [d for d in dirs if d != "__pycache__"]
+            cache = _cache_dir(Path(top), root)
+            for pattern in ("*.nbi", "*.nbc"):
+                for f in cache.glob(pattern):
+                    f.unlink(missing_ok=True)
+                    removed = True
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(fp)
         return removed
     except OSError:  # read-only install: numba then caches elsewhere; nothing we can do here
         return False

@@ -11,7 +11,8 @@ def test_cached_kernels_are_kept_while_sources_are_unchanged(tmp_path, monkeypat
     (pkg / "__pycache__").mkdir(parents=True)
     (pkg / "a.py").write_text("x = 1\n")
     monkeypatch.setattr(guard, "_PACKAGE", pkg)
-    monkeypatch.setattr(guard, "_STAMP", pkg / "__pycache__" / "numba-sources.stamp")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(guard, "_numba_cache_root", lambda: "")
     guard.ensure_consistent_cache()
     kernel = pkg / "__pycache__" / "a.k-1.py311.nbi"
     kernel.write_bytes(b"cached")
@@ -24,7 +25,8 @@ def test_cached_kernels_are_dropped_when_a_source_changes(tmp_path, monkeypatch)
     (pkg / "sub" / "__pycache__").mkdir(parents=True)
     (pkg / "a.py").write_text("x = 1\n")
     monkeypatch.setattr(guard, "_PACKAGE", pkg)
-    monkeypatch.setattr(guard, "_STAMP", pkg / "__pycache__" / "numba-sources.stamp")
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(guard, "_numba_cache_root", lambda: "")
     guard.ensure_consistent_cache()
     kernels = [pkg / "sub" / "__pycache__" / "b.k-1.py311.nbi", pkg / "sub" / "__pycache__" / "b.k-1.py311.1.nbc"]
     for k in kernels:
@@ -170,3 +172,50 @@ def test_the_helper_waits_for_an_idle_core_unless_forced(fresh_precompile, monke
     monkeypatch.delenv(pc.ENV)
     monkeypatch.setattr(os, "getloadavg", lambda: (ncpu - 2.0, 0.0, 0.0))  # a core and more idle
     assert pc._enabled()
+
+
+_GUARD_CHILD = """
+import sys
+from pathlib import Path
+from ransac import _numba_cache as guard
+guard._PACKAGE = Path(sys.argv[1])
+print(guard.ensure_consistent_cache())
+if len(sys.argv) > 2:
+    import pkg.a
+    pkg.a.f(1)
+"""
+
+
+def test_the_guard_drops_kernels_cached_under_numba_cache_dir(tmp_path):
+    # with NUMBA_CACHE_DIR set numba writes the cache there (not to the sources' __pycache__): a changed
+    # source must drop those files
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    pkg = tmp_path / "src" / "pkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("import numba\n\n\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    (pkg / "b.py").write_text("y = 1\n")
+    cache = tmp_path / "numba"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=os.pathsep.join([str(root), str(pkg.parent)]))
+
+    def child(*extra):
+        r = subprocess.run([sys.executable, "-c", _GUARD_CHILD, str(pkg), *extra], env=env, cwd=root,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        return r.stdout.strip()
+
+    def cached():
+        return sorted(p for p in cache.rglob("*") if p.suffix in (".nbi", ".nbc"))
+
+    child("compile")
+    kernels = cached()
+    assert kernels and not list(pkg.rglob("*.nbi"))          # the premise: numba cached under NUMBA_CACHE_DIR
+    assert child() == "False" and cached() == kernels         # unchanged sources: kept
+    (pkg / "b.py").write_text("y = 2  # an edited helper another kernel inlines\n")
+    os.utime(pkg / "b.py", ns=(1, 1))
+    assert child() == "True"
+    assert cached() == []
