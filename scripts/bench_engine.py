@@ -14,6 +14,8 @@ Tasks and competitors (same threshold and confidence for everyone):
 * homography: ``ransac.find_homography`` vs ``cv2.findHomography`` with ``cv2.RANSAC`` and
   ``cv2.USAC_MAGSAC``, ``maxIters=100000``, ``confidence=confidence`` (both stop adaptively).
 
+A yardstick whose package is not installed is skipped with one line naming it; the rest runs.
+
 Per cell: parameter error (RMS distance in data units between the true and the estimated model:
 line and plane over the true inlier patch, homography as the transfer distance over an image
 grid; its standard error over the instances is printed as "(se)": differences smaller than a
@@ -27,6 +29,7 @@ largest N. Library versions are printed first.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import platform
 import random
@@ -189,12 +192,29 @@ def _cv2(method_name):
     return run
 
 
+#: task -> (problem maker, ours, yardsticks (name, function, module it needs, distribution))
 TASKS = {
-    "line": (line_problem, ours_line, [("skimage", skimage_line)]),
-    "plane": (plane_problem, ours_plane, [("pyransac3d", pyransac3d_plane)]),
-    "homography": (homography_problem, ours_homography, [("cv2.RANSAC", _cv2("RANSAC")),
-                                                          ("cv2.MAGSAC", _cv2("USAC_MAGSAC"))]),
+    "line": (line_problem, ours_line, [("skimage", skimage_line, "skimage", "scikit-image")]),
+    "plane": (plane_problem, ours_plane, [("pyransac3d", pyransac3d_plane, "pyransac3d", "pyransac3d")]),
+    "homography": (homography_problem, ours_homography,
+                   [("cv2.RANSAC", _cv2("RANSAC"), "cv2", "opencv-python"),
+                    ("cv2.MAGSAC", _cv2("USAC_MAGSAC"), "cv2", "opencv-python")]),
 }
+
+
+def yardsticks(tasks):
+    """{task: [(name, function)]} of the yardsticks whose module imports; one printed line per skipped one."""
+    out = {}
+    for task in tasks:
+        out[task] = []
+        for name, fn, module, dist in TASKS[task][2]:
+            try:
+                importlib.import_module(module)
+            except ImportError:
+                print(f"# yardstick {name} ({task}) skipped: {module} not importable (pip install {dist})")
+                continue
+            out[task].append((name, fn))
+    return out
 
 
 def measure(fn, probs, base_seed):
@@ -248,10 +268,12 @@ def versions():
     return out
 
 
-def warm_up():
-    """Compile the numba kernels and import everything once, outside the timings."""
+def warm_up(theirs_by_task):
+    """Compile the numba kernels and import everything once, outside the timings (the given tasks and
+    yardsticks)."""
     rng = np.random.default_rng(0)
-    for task, (make, ours, theirs) in TASKS.items():
+    for task, theirs in theirs_by_task.items():
+        make, ours, _ = TASKS[task]
         prob = make(rng, 300, 0.5)
         ours(prob, 0)
         for _, fn in theirs:
@@ -275,7 +297,8 @@ def main(argv=None):
     print(f"confidence {CONFIDENCE}, max iterations {MAX_ITERS} (pyransac3d: required_iterations(true w)); "
           f"{repeats} problem instance(s) per cell (each method sees the same ones, RNG seed {args.seed} + i); "
           f"err/prec/rec: mean, times: median; ratio = ours / theirs")
-    warm_up()
+    available = yardsticks(args.tasks)
+    warm_up(available)
 
     header = (f"{'task':<10} {'out':>4} {'N':>7} {'method':<11} {'err':>9} {'(se)':>8} {'prec':>6} {'rec':>6} "
               f"{'iters':>6} {'wall ms':>9} {'cpu ms':>9} {'ratio wall':>10} {'ratio cpu':>9}")
@@ -284,7 +307,8 @@ def main(argv=None):
     print("-" * len(header))
     rows = []
     for task in args.tasks:
-        make, ours, theirs = TASKS[task]
+        make, ours, _ = TASKS[task]
+        theirs = available[task]
         for out in outliers:
             for n in sizes:
                 probs = [make(problem_rng(args.seed, task, n, out, r), n, out) for r in range(repeats)]

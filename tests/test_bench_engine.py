@@ -1,0 +1,24 @@
+"""scripts/bench_engine.py runs without an optional yardstick: the missing one is skipped with one line."""
+import importlib.util
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_engine_under_test", ROOT / "scripts" / "bench_engine.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_a_missing_yardstick_is_skipped_and_the_rest_runs(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "skimage", None)          # import skimage raises ImportError
+    bench = _bench()
+    assert bench.main(["--tasks", "line", "plane", "--sizes", "300", "--repeats", "1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    skipped = [line for line in out if "skimage" in line and "skipped" in line]
+    assert len(skipped) == 1, out
+    rows = [line.split() for line in out if line.startswith(("line ", "plane "))]
+    assert {(r[0], r[3]) for r in rows} == {("line", "ours"), ("plane", "ours"), ("plane", "pyransac3d")}, out
