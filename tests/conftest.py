@@ -21,6 +21,16 @@ def shared_data(name: str) -> Path:
     return path
 
 
+def load_script(name: str):
+    """The module ``scripts/<name>.py``, loaded from its file (scripts/ is no package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"{name}_under_test", ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def cli_error_line(capsys, argv) -> str:
     """Run ``python -m vo ARGV`` in-process; assert it failed the way bad input must (exit 2, exactly one
     ``error:`` line on stderr, no traceback) and return that line."""

@@ -1,21 +1,12 @@
 """scripts/bench_engine.py runs without an optional yardstick: the missing one is skipped with one line."""
-import importlib.util
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_engine_under_test", ROOT / "scripts" / "bench_engine.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from tests.conftest import load_script
 
 
 def test_a_missing_yardstick_is_skipped_and_the_rest_runs(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "skimage", None)          # import skimage raises ImportError
-    bench = _bench()
+    bench = load_script("bench_engine")
     assert bench.main(["--tasks", "line", "plane", "--sizes", "300", "--repeats", "1"]) == 0
     out = capsys.readouterr().out.splitlines()
     skipped = [line for line in out if "skimage" in line and "skipped" in line]

@@ -1,21 +1,11 @@
 """scripts/cv_coherence.py's leave-one-scene-out selection."""
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _cv():
-    spec = importlib.util.spec_from_file_location("cv_coherence_under_test", ROOT / "scripts" / "cv_coherence.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from tests.conftest import load_script
 
 
 def test_each_held_out_scene_gets_the_best_point_on_the_others_and_ties_are_averaged():
-    cv = _cv()
+    cv = load_script("cv_coherence")
     # F1[grid point, threshold, scene]; point 2 is the default
     F = np.array([[[0.9, 0.9, 0.5]],
                   [[0.8, 0.8, 0.9]],

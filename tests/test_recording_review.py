@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import load_script
 from vo.review import RecordingReviewError, review_recording
 from vo.trajectory import TrajectoryWriter, read_tum, write_tum
 from vo.viz import TRAJECTORY_BLOCK, RecordingLogger
@@ -335,12 +336,7 @@ def test_logger_rejects_bad_construction_arguments(tmp_path):
 
 
 def _review_script():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("review_script", ROOT / "scripts" / "review.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("review")
 
 
 def test_review_script_exit_codes(good_run, tmp_path, capsys):
