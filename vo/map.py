@@ -166,6 +166,28 @@ class Map:
         counts = self.observation_counts(touched)
         self.remove_points(touched[counts < 2])
 
+    def observe(self, kf: Keyframe, feat_ids: np.ndarray, uv: np.ndarray, pids: np.ndarray) -> np.ndarray:
+        """Make the features ``feat_ids`` (front-end ids, pixels ``uv``) of keyframe ``kf`` observe points
+        ``pids`` (rows corresponding): a feature ``kf`` holds without a point gets it, one it does not hold
+        is added (a track starting there). A pair is skipped when its point does not exist or ``kf`` already
+        observes it, or its feature already observes a point; of repeated points or features the first pair
+        counts. Returns the mask of the pairs applied."""
+        feat_ids = np.asarray(feat_ids, dtype=np.int64)
+        pids = np.asarray(pids, dtype=np.int64)
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        j = kf.index_of(feat_ids)
+        ok = (self.rows_of(pids) >= 0) & ~np.isin(pids, kf.pid[kf.pid >= 0])
+        ok &= (j < 0) | (kf.pid[np.maximum(j, 0)] < 0)
+        for key in (pids, feat_ids):
+            first = np.zeros(len(key), dtype=bool)
+            first[np.unique(key, return_index=True)[1]] = True
+            ok &= first
+        add = ok & (j < 0)
+        if add.any():
+            j[add] = kf._append(feat_ids[add], uv[add])
+        kf.pid[j[ok]] = pids[ok]
+        return ok
+
     def observation_counts(self, pids: np.ndarray) -> np.ndarray:
         pids = np.asarray(pids, dtype=np.int64)
         if pids.size == 0:
