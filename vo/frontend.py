@@ -150,6 +150,9 @@ class Frontend:
     """Common interface: ``track(image) -> Matches``, then ``accept(inlier_mask)`` or ``skip()``."""
 
     name = "base"
+    # how far its keypoints lie from where a point projects, relative to KLT's (which the pixel bounds of the
+    # window loop are set for); the map pose's outlier bound is multiplied by it
+    pixel_noise = 1.0
 
     def track(self, image: np.ndarray) -> Matches:  # pragma: no cover - interface
         raise NotImplementedError
@@ -163,6 +166,11 @@ class Frontend:
     def current_keypoints(self) -> np.ndarray:
         """All features alive in the newest image (undistorted pixels), for display."""
         return np.zeros((0, 2))
+
+    def keyframe_features(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(ids, undistorted pixels, binary descriptors as uint8 rows) of all the keyframe's features, for
+        a search by projection (:mod:`vo.refind`); None for a front end without descriptors."""
+        return None
 
 
 class KLTFrontend(Frontend):
@@ -427,9 +435,13 @@ class AutoFrontend(KLTFrontend):
 
 
 class ORBFrontend(Frontend):
-    """ORB keypoints (bucketed) matched to the keyframe's: Hamming BF, ratio test, mutual check."""
+    """ORB keypoints (bucketed) matched to the keyframe's: Hamming BF, ratio test, mutual check.
+
+    Keypoints found on ORB's coarser pyramid levels are located to that level's pixel: their map-pose
+    residuals on KITTI are about three times KLT's (median 0.9 px against 0.3 px), hence ``pixel_noise``."""
 
     name = "orb"
+    pixel_noise = 2.0
 
     def __init__(self, K, image_size, dist=None, *, max_features: int = 1500, ratio: float = 0.8,
                  grid: tuple[int, int] | None = None, max_distance: int = 80):
@@ -504,6 +516,11 @@ class ORBFrontend(Frontend):
 
     def current_keypoints(self) -> np.ndarray:
         return self._cur_pts.copy()
+
+    def keyframe_features(self):
+        if self._kf_desc is None:
+            return None
+        return self._kf_ids.copy(), self._kf_pts.copy(), self._kf_desc
 
 
 def make_frontend(name: str, K, image_size, dist=None, **options) -> Frontend:

@@ -32,6 +32,7 @@ from vo.map import Map
 from vo.map_pose import MapPose
 from vo.motion import MotionState
 from vo.pipeline import FrameResult, PoseEstimate, VOConfig, _inv, _orthonormalise, _pose, estimator_for
+from vo.refind import Refinder
 from vo.triangulation import triangulate_tracks
 from vo.window_options import KeyframePolicy, WindowOptions
 
@@ -62,8 +63,9 @@ class WindowedVO:
         self.map = Map()
         self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
         self.height = HeightPrior(self.opt.height)
+        self.refinder = Refinder(self.K, self.image_size)  # used with a front end that has descriptors
         self.map_pose = MapPose(self.K, self.image_size, min_points=self.opt.min_map_points,
-                                outlier_px=self.opt.pose_outlier_px)
+                                outlier_px=self.opt.pose_outlier_px * getattr(self.frontend, "pixel_noise", 1.0))
         self._started = False
         self._initialised = False  # the newest segment has its first pair (a map)
         self.motion = MotionState()
@@ -263,6 +265,7 @@ class WindowedVO:
         self._initialised = True
         self._kf_count += 1
         npts = self._triangulate_new()
+        self._refind()
         self._kf_tracked = npts
         res.points_world = self.map.sample_points(new, self.cfg.max_points_world)
         # frames that waited for this pair: posed on its map, still relative to the first keyframe
@@ -409,6 +412,7 @@ class WindowedVO:
         self._held.link_next(kf, new)
         self._kf_count += 1
         self._triangulate_new()
+        self._refind()
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
             self.scheduler.start(self.map, res.index)
             res.T_world_cam = new.T_world_cam.copy()
@@ -445,6 +449,14 @@ class WindowedVO:
         self.motion.rescale(lam, C)
         self.height_corrections.append({"segment_start_frame": int(start.frame), "factor": round(float(lam), 6)})
         log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
+
+    def _refind(self) -> int:
+        """The newest keyframe observes again the window's points its matches missed (:mod:`vo.refind`),
+        with a front end that has descriptors; returns how many."""
+        feats = getattr(self.frontend, "keyframe_features", lambda: None)()
+        if feats is None:
+            return 0
+        return self.refinder.update(self.map, self.map.window(self.opt.bundle.window), feats)
 
     def _triangulate_new(self) -> int:
         """New points on the newest keyframe's tracks (:func:`vo.triangulation.triangulate_tracks`); returns
