@@ -189,3 +189,13 @@ def test_a_segment_that_cannot_start_from_its_keyframe_restarts_at_a_newer_frame
     k = next(i for i, r in enumerate(res) if "a new keyframe here" in r.message)
     assert res[k].status == "failed" and res[k + 1].status == "ok" and res[k + 1].keyframe
     assert "first pair after a break" in res[k + 1].message
+
+
+def test_orb_keeps_its_map_through_the_drive(drive_seq, tmp_path):
+    # ORB matches each keyframe to the next only: without the search by projection (vo.refind) the map
+    # points lose their tracks, and the window did no better than frame to frame (0.129 m against 0.117 m);
+    # with it, one map segment, 0.022 m (ORB's gt-scale run: 0.022 m)
+    window = _run(drive_seq, tmp_path / "w", scale="triangulation", frontend="orb")
+    none = _ate(_run(drive_seq, tmp_path / "n", scale="triangulation", frontend="orb", backend="none"))
+    assert window.metrics["backend"]["segments"] == 1
+    assert _ate(window) < 0.3 * none
