@@ -4,6 +4,7 @@ import numpy as np
 
 from tests.test_map_backend import K, SIZE, _pose, _project
 from vo.map import Map
+from vo.pipeline import VOConfig
 from vo.refind import Refinder, hamming
 
 
@@ -73,3 +74,12 @@ def test_search_by_projection_reobserves_the_points_a_keyframe_missed():
     assert (kf2.pid[j[got]] == truth).all()  # each feature observes its own point
     _consistent(mp)
     assert (hamming(noisy, desc[rest]) == 3).all()
+
+
+def test_window_options_carry_the_search_settings_to_the_loop():
+    from vo.tracking import WindowedVO
+
+    cfg = VOConfig(frontend="orb", backend="window",
+                   window={"refind.radius_px": 4.0, "refind": {"max_distance": 30}})
+    vo = WindowedVO(K, SIZE, config=cfg)
+    assert vo.refinder.opt.radius_px == 4.0 and vo.refinder.opt.max_distance == 30

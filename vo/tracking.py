@@ -63,7 +63,7 @@ class WindowedVO:
         self.map = Map()
         self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
         self.height = HeightPrior(self.opt.height)
-        self.refinder = Refinder(self.K, self.image_size)  # used with a front end that has descriptors
+        self.refinder = Refinder(self.K, self.image_size, self.opt.refind)  # with a front end that has descriptors
         self.map_pose = MapPose(self.K, self.image_size, min_points=self.opt.min_map_points,
                                 outlier_px=self.opt.pose_outlier_px * getattr(self.frontend, "pixel_noise", 1.0))
         self._started = False

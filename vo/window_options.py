@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from vo.backend import BundleOptions
 from vo.height import HeightOptions
+from vo.refind import RefindOptions
 
 
 @dataclass
@@ -39,17 +40,19 @@ class WindowOptions:
     tri_max_error_px: float = 2.0  # ... and reprojects within this in both
     max_pending_frames: int = 60  # frames held for a segment's first pair or its height correction
     height: HeightOptions = field(default_factory=HeightOptions)  # scale across a break (vo.height)
+    refind: RefindOptions = field(default_factory=RefindOptions)  # search by projection (front ends with descriptors)
 
     @staticmethod
     def from_dict(d: dict | None) -> "WindowOptions":
-        """Options from ``{"bundle": {...}, "keyframes": {...}, field: value}`` (or ``"bundle.window"`` keys);
+        """Options from ``{"bundle": {...}, "keyframes": {...}, field: value}`` (or ``"bundle.window"`` keys;
+        groups: bundle, keyframes, height, refind);
         an unknown key is a ValueError naming it."""
         o = WindowOptions()
         for k, v in (d or {}).items():
             head, _, tail = k.partition(".")
             if tail or isinstance(v, dict):
                 sub = getattr(o, head, None)
-                if not isinstance(sub, (BundleOptions, KeyframePolicy, HeightOptions)):
+                if not isinstance(sub, (BundleOptions, KeyframePolicy, HeightOptions, RefindOptions)):
                     raise ValueError(f"window option {k!r}: no such group")
                 for kk, vv in ({tail: v} if tail else v).items():
                     if not hasattr(sub, kk):
