@@ -185,3 +185,26 @@ def test_unknown_window_options_are_named(bad):
 
     with pytest.raises(ValueError, match="nope|flow"):
         WindowOptions.from_dict(bad)
+
+
+def test_a_merged_solve_moves_what_its_segment_made_since_and_leaves_a_newer_segment_alone():
+    from vo.backend import BundleReport, BundleResult
+
+    mp, _, _ = synthetic_map(n_kf=4)
+    ba = LocalBundleAdjuster(K, SIZE, BundleOptions(window=5, fixed=1))
+    job = ba.snapshot(mp)
+    # while the solve runs: a keyframe of the same segment with a new point, then a break and a new segment
+    same = mp.add_keyframe(4, _pose(0.0, 4.0), cur_ids=np.array([10_000]), cur_uv=np.array([[320.0, 120.0]]))
+    p_same = mp.add_points(np.array([[0.0, 0.0, 20.0]]))
+    mp.observe(same, np.array([10_000]), np.array([[320.0, 120.0]]), p_same)
+    new = mp.add_keyframe(5, _pose(0.0, 5.0), new_segment=True, cur_ids=np.array([10_001]),
+                          cur_uv=np.array([[320.0, 120.0]]))
+    p_new = mp.add_points(np.array([[0.0, 0.0, 10.0]]))
+    mp.observe(new, np.array([10_001]), np.array([[320.0, 120.0]]), p_new)
+    T = job.T_world_cam.copy()
+    T[-1, :3, 3] += [0.5, 0.0, 0.0]  # the solve moved the segment's newest keyframe by 0.5 m in x
+    ba.apply(mp, BundleResult(job, T, job.X.copy(), np.zeros((0, 2), dtype=np.int64), BundleReport()))
+    assert np.allclose(mp.point_positions(p_same)[0], [[0.5, 0.0, 20.0]])
+    assert np.allclose(same.T_world_cam[:3, 3], [0.5, 0.0, 4.0])
+    assert np.allclose(mp.point_positions(p_new)[0], [[0.0, 0.0, 10.0]])
+    assert np.allclose(new.T_world_cam[:3, 3], [0.0, 0.0, 5.0])

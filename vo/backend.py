@@ -222,8 +222,9 @@ class LocalBundleAdjuster:
         return BundleResult(job, T, X, removed, self._done(rep, t0))
 
     def apply(self, mp: Map, res: BundleResult) -> None:
-        """Write a solved job back into ``mp``; keyframes of its segment made since the snapshot, and points
-        made since, move with the window's newest keyframe; removed observations go."""
+        """Write a solved job back into ``mp``; keyframes of its segment made since the snapshot, and the points
+        made since that they observe, move with the window's newest keyframe (a newer segment stays where it
+        is); removed observations go."""
         job = res.job
         pos = {int(i): k for k, i in enumerate(job.kf_ids)}
         newest = int(job.kf_ids[-1])
@@ -237,6 +238,9 @@ class LocalBundleAdjuster:
                 kf.T_world_cam = corr @ kf.T_world_cam
         mp.set_points(job.pids, res.X)
         fresh = mp.point_ids >= job.next_pid
+        if fresh.any():
+            seen = [kf.pid[kf.pid >= 0] for kf in mp.keyframes if kf.segment == job.segment]
+            fresh &= np.isin(mp.point_ids, np.concatenate(seen) if seen else np.zeros(0, dtype=np.int64))
         if fresh.any():
             mp.points[fresh] = mp.points[fresh] @ corr[:3, :3].T + corr[:3, 3]
         for kf_id in np.unique(res.removed[:, 0]) if res.removed.size else []:
