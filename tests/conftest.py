@@ -22,12 +22,19 @@ def shared_data(name: str) -> Path:
 
 
 def load_script(name: str):
-    """The module ``scripts/<name>.py``, loaded from its file (scripts/ is no package)."""
+    """The module ``scripts/<name>.py``, loaded from its file (scripts/ is no package); environment variables
+    it sets at import (thread counts) do not stay in the test process."""
     import importlib.util
+    import os
 
     spec = importlib.util.spec_from_file_location(f"{name}_under_test", ROOT / "scripts" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    env = dict(os.environ)
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        os.environ.clear()
+        os.environ.update(env)
     return mod
 
 

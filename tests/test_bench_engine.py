@@ -5,11 +5,12 @@ from tests.conftest import load_script
 
 
 def test_a_missing_yardstick_is_skipped_and_the_rest_runs(monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "skimage", None)          # import skimage raises ImportError
+    for name in ("skimage", "pyransac3d"):  # not importable (both are in the bench extra only)
+        monkeypatch.setitem(sys.modules, name, None)
     bench = load_script("bench_engine")
     assert bench.main(["--tasks", "line", "plane", "--sizes", "300", "--repeats", "1"]) == 0
     out = capsys.readouterr().out.splitlines()
-    skipped = [line for line in out if "skimage" in line and "skipped" in line]
-    assert len(skipped) == 1, out
+    for name in ("skimage", "pyransac3d"):
+        assert len([line for line in out if name in line and "skipped" in line]) == 1, out
     rows = [line.split() for line in out if line.startswith(("line ", "plane "))]
-    assert {(r[0], r[3]) for r in rows} == {("line", "ours"), ("plane", "ours"), ("plane", "pyransac3d")}, out
+    assert {(r[0], r[3]) for r in rows} == {("line", "ours"), ("plane", "ours")}, out
