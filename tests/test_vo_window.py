@@ -199,3 +199,27 @@ def test_orb_keeps_its_map_through_the_drive(drive_seq, tmp_path):
     none = _ate(_run(drive_seq, tmp_path / "n", scale="triangulation", frontend="orb", backend="none"))
     assert window.metrics["backend"]["segments"] == 1
     assert _ate(window) < 0.3 * none
+
+
+def test_a_height_correction_merges_the_solve_in_flight_before_it_rescales():
+    # a solve started on the unscaled segment, merged after the rescale, would write the old scale back
+    from tests.test_window_parts import _two_segment_map
+    from vo.pipeline import FrameResult
+
+    v = WindowedVO(np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), (640, 480))
+    v.map, start, kf = _two_segment_map()
+
+    class Solve:  # in flight: moves the newest keyframe to z = 3.1 when merged
+        in_flight = True
+
+        def merge(self, mp):
+            mp.last.T_world_cam[2, 3] = 3.1
+            self.in_flight = False
+
+    v.scheduler = Solve()
+    v.height.observe = lambda T, X: 2.0  # the segment is twice too small
+    res = FrameResult(index=10, timestamp=1.0, T_world_cam=kf.T_world_cam.copy(), status="ok")
+    v._correct_height(res)
+    assert not v.scheduler.in_flight
+    assert kf.T_world_cam[2, 3] == pytest.approx(2.0 + 2.0 * (3.1 - 2.0))  # the solve's pose, rescaled about the start
+    assert res.T_world_cam[2, 3] == pytest.approx(kf.T_world_cam[2, 3])  # the frame keeps its place on the keyframe

@@ -354,6 +354,12 @@ class WindowedVO:
         """Merge the solve in flight; the frames held since it started, and this one, are posed again on
         the adjusted map. Returns this frame's :meth:`_map_pose` (or None: it keeps its place relative to
         the keyframe)."""
+        self._merge_in_flight(res)
+        return self._map_pose(m, est, res.T_world_cam)
+
+    def _merge_in_flight(self, res: FrameResult) -> None:
+        """Merge the solve in flight; ``res`` keeps its place relative to the newest keyframe, and the frames
+        held since the solve started are posed again on the adjusted map."""
         kf = self.map.last
         T_kf_cur = _inv(kf.T_world_cam) @ res.T_world_cam
         self.scheduler.merge(self.map)
@@ -364,7 +370,6 @@ class WindowedVO:
             return None if T is None else T[0]
 
         self._held.repose(kf, "stale", pose)
-        return self._map_pose(m, est, res.T_world_cam)
 
     def _rotation_keyframe(self, est: PoseEstimate, m: Matches) -> bool:
         """A purely rotating camera starts a keyframe beyond ``rotation_keyframe_deg`` from its keyframe or
@@ -425,10 +430,14 @@ class WindowedVO:
 
     def _correct_height(self, res: FrameResult) -> None:
         """While a break waits for its height correction: measure this frame's height on the new map, and
-        rescale the segment once enough agree (or give up after ``max_pending_frames`` held frames)."""
+        rescale the segment once enough agree (or give up after ``max_pending_frames`` held frames). A
+        solve in flight is merged before the rescale: it was started on the unscaled map, and merged after
+        it would write the old scale back into its keyframes and points."""
         start = self.map.segment_start()
         lam = self.height.observe(res.T_world_cam, self.map.points)
         if lam is not None:
+            if self.scheduler.in_flight:
+                self._merge_in_flight(res)
             T_start_cur = _inv(start.T_world_cam) @ res.T_world_cam
             self._rescale_segment(lam)
             T_start_cur[:3, 3] *= lam
