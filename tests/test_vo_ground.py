@@ -73,3 +73,37 @@ def test_height_along_scales_with_the_points_and_needs_a_floor():
     P, n = _floor_ahead(np.random.default_rng(5))
     assert height_along(3.0 * P, n) == pytest.approx(3.0 * height_along(P, n), rel=1e-9)
     assert height_along(P[100:], n) is None  # the wall alone is no floor below the camera
+
+
+def _far_wall_over_a_weak_floor(rng, h=1.5, n_wall=1000):
+    """A few floor points 3-6 m ahead and a textured wall 8 m ahead down to the floor, whose lowest band (seen
+    8-10.6 degrees below the axis) lies within the floor's relative tolerance; 1% depth noise."""
+    floor = np.c_[rng.uniform(-2, 2, 40), np.full(40, h), rng.uniform(3, 6, 40)]
+    wall = np.c_[rng.uniform(-6, 6, n_wall), rng.uniform(-2, h, n_wall), np.full(n_wall, 8.0)]
+    P = np.concatenate([floor, wall])
+    return P * (1 + 0.01 * rng.standard_normal((len(P), 1)))
+
+
+def _rescale_across_a_break(rng, options):
+    """HeightPrior's factor for a break whose new map (twice the units) is a weak floor under a far wall."""
+    from vo.height import HeightPrior
+
+    hp = HeightPrior(options)
+    floor = np.c_[rng.uniform(-4, 4, 400), np.full(400, 1.5), rng.uniform(2.5, 12, 400)]
+    for _ in range(3):
+        assert hp.observe(np.eye(4), floor) is None  # references before the break
+    assert hp.start_break()
+    P = 2.0 * _far_wall_over_a_weak_floor(rng)
+    return [hp.observe(np.eye(4), P) for _ in range(3)][-1]
+
+
+def test_height_prior_takes_floor_candidates_well_below_the_horizon():
+    # the far wall's band just above the floor line must not outvote the floor (with candidates from 8 degrees
+    # below the axis, the band biases the height by 1-3 %)
+    from vo.height import HeightOptions
+
+    err = [abs(_rescale_across_a_break(np.random.default_rng(s), HeightOptions()) / 0.5 - 1) for s in range(10)]
+    low = [abs(_rescale_across_a_break(np.random.default_rng(s), HeightOptions(min_elevation_deg=8.0)) / 0.5 - 1)
+           for s in range(10)]
+    assert max(err) < 0.006
+    assert min(low) > 0.01

@@ -91,3 +91,18 @@ def test_median_depth_is_along_the_keyframe_axis_and_needs_enough_points():
     mp, _, kf = _two_segment_map()
     assert mp.median_depth(kf, min_points=3) == 10.0  # points at z 12, 13, 14 seen from z = 3
     assert mp.median_depth(kf) is None  # fewer than 10 points
+
+
+def test_window_points_are_those_of_the_newest_segment():
+    mp = Map()
+    ids = np.arange(2)
+    uv = np.array([[300.0, 100], [320, 120]])
+    mp.add_keyframe(0, _T([0, 0, 0]), cur_ids=ids, cur_uv=uv)
+    old = mp.add_points(np.array([[0.0, 1, 10.0], [1.0, 1, 11.0]]))
+    mp.attach_track(0, np.arange(2), old, 0)
+    mp.add_keyframe(5, _T([0, 0, 2.0]), new_segment=True)
+    kf = mp.add_keyframe(9, _T([0, 0, 3.0]), ref_ids=ids + 10, ref_uv=uv, cur_ids=ids + 10, cur_uv=uv)
+    new = mp.add_points(np.array([[0.0, 2, 20.0], [1.0, 2, 21.0]]))
+    mp.attach_track(2, np.arange(2), new, 1)
+    assert np.allclose(np.sort(mp.window_points(10)[:, 2]), [20.0, 21.0])  # not the older segment's
+    assert mp.window_points(10).shape == (2, 3) and kf.segment == 1

@@ -20,7 +20,9 @@ from vo.ground import ground_plane, height_along
 class HeightOptions:
     """``enabled``: correct breaks at all; ``min_points``: map points (in front of the keyframe) needed to look for the floor; ``min_inliers``:
     floor points for one height; ``samples``: agreeing heights on each side of the break; ``max_spread``:
-    agreement, median |h - median| / median; ``references``: heights remembered before a break."""
+    agreement, median |h - median| / median; ``references``: heights remembered before a break;
+    ``min_elevation_deg``: floor candidates are seen at least this far below the optical axis (far walls
+    near the horizon, within the floor's relative tolerance, would otherwise outvote a floor seen far off)."""
 
     enabled: bool = True
     min_points: int = 200
@@ -28,6 +30,7 @@ class HeightOptions:
     samples: int = 3
     max_spread: float = 0.04
     references: int = 24
+    min_elevation_deg: float = 12.0
 
 
 def spread(v) -> float:
@@ -63,13 +66,14 @@ class HeightPrior:
         if Xc.shape[0] < self.opt.min_points:
             return None
         if self._target is None:
-            plane = ground_plane(Xc, min_inliers=self.opt.min_inliers)
+            plane = ground_plane(Xc, min_inliers=self.opt.min_inliers, min_elevation_deg=self.opt.min_elevation_deg)
             if plane is not None:
                 self._ref.append((float(plane[1]), T_world_kf[:3, :3] @ plane[0]))
                 del self._ref[:-self.opt.references]
             return None
         h_ref, n_world = self._target
-        h = height_along(Xc, T_world_kf[:3, :3].T @ n_world, min_inliers=self.opt.min_inliers)
+        h = height_along(Xc, T_world_kf[:3, :3].T @ n_world, min_inliers=self.opt.min_inliers,
+                         min_elevation_deg=self.opt.min_elevation_deg)
         if h is None:
             return None
         self._new.append(h)

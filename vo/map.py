@@ -102,6 +102,12 @@ class Map:
         out = [kf for kf in self.keyframes[-int(size):] if kf.segment == seg]
         return out
 
+    def window_points(self, size: int) -> np.ndarray:
+        """World positions of the points the keyframes of :meth:`window` observe (the newest segment's
+        only: another segment's points are in its own scale)."""
+        _, _, pi = self.observations(self.window(size))
+        return self.point_positions(np.unique(pi))[0]
+
     def drop_before(self, kf_id: int) -> None:
         """Forget keyframes older than ``kf_id`` and the points that no remaining keyframe observes."""
         keep = [kf for kf in self.keyframes if kf.id >= kf_id]

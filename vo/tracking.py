@@ -422,19 +422,20 @@ class WindowedVO:
             self.scheduler.start(self.map, res.index)
             res.T_world_cam = new.T_world_cam.copy()
         if not self.height.pending:
-            self.height.observe(new.T_world_cam, self.map.points)
+            self.height.observe(new.T_world_cam, self.map.window_points(self.opt.bundle.window))
         pts = new.pid[new.pid >= 0]
         self._kf_tracked = int(pts.size)
         res.points_world = self.map.sample_points(new, self.cfg.max_points_world)
         res.message = res.message or f"keyframe ({pts.size} map points)"
 
     def _correct_height(self, res: FrameResult) -> None:
-        """While a break waits for its height correction: measure this frame's height on the new map, and
+        """While a break waits for its height correction: measure this frame's height on the new segment's
+        points (:meth:`Map.window_points`, as the references before the break were on theirs), and
         rescale the segment once enough agree (or give up after ``max_pending_frames`` held frames). A
         solve in flight is merged before the rescale: it was started on the unscaled map, and merged after
         it would write the old scale back into its keyframes and points."""
         start = self.map.segment_start()
-        lam = self.height.observe(res.T_world_cam, self.map.points)
+        lam = self.height.observe(res.T_world_cam, self.map.window_points(self.opt.bundle.window))
         if lam is not None:
             if self.scheduler.in_flight:
                 self._merge_in_flight(res)
