@@ -170,18 +170,19 @@ class Map:
         """Make the features ``feat_ids`` (front-end ids, pixels ``uv``) of keyframe ``kf`` observe points
         ``pids`` (rows corresponding): a feature ``kf`` holds without a point gets it, one it does not hold
         is added (a track starting there). A pair is skipped when its point does not exist or ``kf`` already
-        observes it, or its feature already observes a point; of repeated points or features the first pair
-        counts. Returns the mask of the pairs applied."""
+        observes it, or its feature already observes a point; of the pairs left, where points or features
+        repeat the first counts. Returns the mask of the pairs applied."""
         feat_ids = np.asarray(feat_ids, dtype=np.int64)
         pids = np.asarray(pids, dtype=np.int64)
         uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
         j = kf.index_of(feat_ids)
         ok = (self.rows_of(pids) >= 0) & ~np.isin(pids, kf.pid[kf.pid >= 0])
-        ok &= (j < 0) | (kf.pid[np.maximum(j, 0)] < 0)
+        held = j >= 0
+        ok[held] &= kf.pid[j[held]] < 0
         for key in (pids, feat_ids):
-            first = np.zeros(len(key), dtype=bool)
-            first[np.unique(key, return_index=True)[1]] = True
-            ok &= first
+            left = np.flatnonzero(ok)
+            ok[:] = False
+            ok[left[np.unique(key[left], return_index=True)[1]]] = True
         add = ok & (j < 0)
         if add.any():
             j[add] = kf._append(feat_ids[add], uv[add])
