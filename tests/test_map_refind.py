@@ -5,7 +5,7 @@ import numpy as np
 from tests.test_map_backend import K, SIZE, _pose, _project
 from vo.map import Map
 from vo.pipeline import VOConfig
-from vo.refind import Refinder, hamming
+from vo.refind import RefindOptions, Refinder, hamming
 
 
 def _consistent(mp: Map) -> None:
@@ -39,6 +39,36 @@ def test_observe_fills_or_adds_features_once_per_point_and_feature():
     assert mp.observation_counts(pids[:3]).tolist() == [1, 1, 1]
 
 
+def test_observe_checks_each_pair_before_dropping_repeats():
+    mp = Map()
+    p = mp.add_points(np.array([[0.0, 0.0, 5.0], [0.0, 0.0, 6.0], [0.0, 0.0, 7.0]]))
+    kf = mp.add_keyframe(0, np.eye(4), cur_ids=np.array([20]), cur_uv=np.zeros((1, 2)))
+    kf.pid[0] = p[0]
+    # feature 20 already observes a point: its pair is skipped, and point 1 goes to feature 30
+    done = mp.observe(kf, np.array([20, 30]), np.ones((2, 2)), np.array([p[1], p[1]]))
+    assert done.tolist() == [False, True]
+    assert kf.feat_ids.tolist() == [20, 30] and kf.pid.tolist() == [p[0], p[1]]
+    # a point that does not exist does not take the feature from the pair after it
+    done = mp.observe(kf, np.array([40, 40]), np.ones((2, 2)), np.array([999, p[2]]))
+    assert done.tolist() == [False, True]
+    assert kf.feat_ids.tolist() == [20, 30, 40] and kf.pid.tolist() == [p[0], p[1], p[2]]
+    _consistent(mp)
+
+
+def test_observe_and_the_search_on_a_keyframe_without_features():
+    mp = Map()
+    p = mp.add_points(np.array([[0.0, 0.0, 5.0]]))
+    kf = mp.add_keyframe(0, np.eye(4))
+    assert mp.observe(kf, np.array([7]), np.full((1, 2), 3.0), p).tolist() == [True]
+    assert kf.feat_ids.tolist() == [7] and kf.pid.tolist() == [p[0]]
+    mp2 = Map()
+    mp2.add_keyframe(0, np.eye(4))
+    ref = Refinder(K, SIZE)
+    assert ref.update(mp2, mp2.keyframes, (np.array([1]), np.zeros((1, 2)), np.zeros((1, 32), np.uint8))) == 0
+    _consistent(mp)
+    _consistent(mp2)
+
+
 def test_search_by_projection_reobserves_the_points_a_keyframe_missed():
     rng = np.random.default_rng(0)
     n = 300
@@ -51,10 +81,12 @@ def test_search_by_projection_reobserves_the_points_a_keyframe_missed():
     mp.add_keyframe(0, poses[0])
     kf1 = mp.add_keyframe(1, poses[1], ref_ids=both, ref_uv=uv[0][0][both], cur_ids=both, cur_uv=uv[1][0][both])
     mp.attach_track(1, np.arange(both.size), mp.add_points(X[both]), 0)
-    ref = Refinder(K, SIZE)
+    ref = Refinder(K, SIZE, RefindOptions(max_error_px=1.0, search_rejected=False))
     ref.update(mp, mp.keyframes, (both, uv[1][0][both], desc[both]))  # records the points' descriptors
     # the third keyframe matched only 20 of them; its other features: the rest, noisy, their descriptors
-    # with 3 bits flipped, and as many distractors
+    # with 3 bits flipped, and as many distractors; of the rest, every fifth lies 3 px off its projection
+    # (within radius_px, beyond max_error_px) and every fifth is one the keyframe step rejected (both gates
+    # are off by default)
     seen = np.flatnonzero(uv[2][1] & np.isin(np.arange(n), both))
     matched, rest = seen[:20], seen[20:]
     kf2 = mp.add_keyframe(2, poses[2], ref_ids=matched, ref_uv=uv[1][0][matched], cur_ids=matched,
@@ -63,13 +95,17 @@ def test_search_by_projection_reobserves_the_points_a_keyframe_missed():
     noisy[:, :3] ^= 1
     fake = rng.integers(0, 256, (rest.size, 32), dtype=np.uint8)
     ids = np.r_[matched, 1000 + rest, 5000 + np.arange(rest.size)]
-    pix = np.r_[uv[2][0][matched], uv[2][0][rest] + rng.normal(0, 0.5, (rest.size, 2)),
-                rng.uniform([0, 0], SIZE, (rest.size, 2))]
-    found = ref.update(mp, mp.keyframes, (ids, pix, np.r_[desc[matched], noisy, fake]))
-    assert found >= 0.95 * rest.size
+    off = rng.normal(0, 0.3, (rest.size, 2))
+    far, rejected = np.arange(rest.size) % 5 == 0, np.arange(rest.size) % 5 == 1
+    off[far] = [3.0, 0.0]
+    near = ~far & ~rejected
+    pix = np.r_[uv[2][0][matched], uv[2][0][rest] + off, rng.uniform([0, 0], SIZE, (rest.size, 2))]
+    found = ref.update(mp, mp.keyframes, (ids, pix, np.r_[desc[matched], noisy, fake]),
+                       exclude=1000 + rest[rejected])
+    assert found >= 0.95 * near.sum()
     j = kf2.index_of(1000 + rest)
     got = j >= 0
-    assert got.sum() == found
+    assert got.sum() == found and not got[far | rejected].any()
     truth = mp.keyframes[1].pid[np.searchsorted(both, rest[got])]
     assert (kf2.pid[j[got]] == truth).all()  # each feature observes its own point
     _consistent(mp)

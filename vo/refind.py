@@ -6,9 +6,15 @@ within a few keyframes. At each keyframe, every point of the window that the key
 and whose descriptor is known is projected with the keyframe's pose; among the keyframe's features that
 observe no point and lie within ``radius_px`` of the projection, the one nearest in Hamming distance to the
 point's descriptor becomes its observation (:meth:`vo.map.Map.observe`) when that distance is at most
-``max_distance`` and below ``ratio`` times the second nearest's; a feature claimed by several points goes
-to the nearest. A point's descriptor is that of its newest observation (recorded after each keyframe).
-Outlier observations are left to the bundle adjustment, which removes them.
+``max_distance`` and below ``ratio`` times the second nearest's (and, where ``max_error_px`` is finite, the
+feature lies within it, times the front end's ``pixel_noise``, of the projection); a feature claimed by
+several points goes to the nearest. A point's descriptor is that of its newest observation (recorded after
+each keyframe). Outlier observations are left to the bundle adjustment, which removes them.
+
+By default the features the keyframe step rejected (matched, but outliers of the relative pose or the map
+pose) are searched too (``search_rejected``), and a pair is not gated by its reprojection error: on KITTI
+and the rendered drives both gates measured worse (docs/defaults.md, ``RefindOptions``). The window loop
+searches after the keyframe's new points are triangulated (searching first measured worse there too).
 
 Conventions as in :mod:`vo.map`: poses 4x4 ``T_world_cam``, undistorted pixels, pinhole ``K``; descriptors
 are rows of ``uint8`` (binary, compared bitwise).
@@ -33,33 +39,43 @@ def hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class RefindOptions:
     """Search by projection (module docstring): window ``radius_px`` around the projection, descriptor
     ``max_distance`` (bits) and ``ratio`` to the second candidate; ``neighbours``: candidates looked at per
-    point (nearest in the image first)."""
+    point (nearest in the image first); ``max_error_px``: the pair's reprojection error bound at the
+    keyframe's pose, multiplied by the front end's ``pixel_noise`` (as ``WindowOptions.pose_outlier_px``;
+    inf: none); ``search_rejected``: search also the features :meth:`Refinder.update` is told to exclude."""
 
     radius_px: float = 10.0
     max_distance: int = 50
     ratio: float = 0.95
     neighbours: int = 8
+    max_error_px: float = float("inf")
+    search_rejected: bool = True
 
 
 class Refinder:
     """The points' descriptors and the search (module docstring)."""
 
-    def __init__(self, K: np.ndarray, image_size: tuple[int, int], options: RefindOptions | None = None):
+    def __init__(self, K: np.ndarray, image_size: tuple[int, int], options: RefindOptions | None = None,
+                 pixel_noise: float = 1.0):
         self.K = np.asarray(K, dtype=np.float64)
+        self.pixel_noise = float(pixel_noise)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.opt = options or RefindOptions()
         self.pids = np.zeros(0, dtype=np.int64)  # sorted
         self.desc = np.zeros((0, 0), dtype=np.uint8)  # rows of pids
 
-    def update(self, mp: Map, window: list[Keyframe], feats) -> int:
+    def update(self, mp: Map, window: list[Keyframe], feats, exclude=None) -> int:
         """At the newest keyframe of ``mp`` (in ``window``): search its features ``feats`` = (front-end
-        ids, pixels, descriptors) that observe no point for the window's points it does not observe, then
-        record the descriptors of the points it observes; returns how many points it observes again."""
+        ids, pixels, descriptors) that observe no point, less those whose ids are in ``exclude`` (the
+        keyframe step's rejects) unless ``search_rejected``, for the window's points it does not observe, then record the descriptors
+        of the points it observes; returns how many points it observes again."""
         ids, uv, desc = (np.asarray(feats[0], dtype=np.int64), np.asarray(feats[1], dtype=np.float64),
                          np.asarray(feats[2], dtype=np.uint8))
         kf = mp.last
         j = kf.index_of(ids)
-        free = (j < 0) | (kf.pid[np.maximum(j, 0)] < 0)
+        free = j < 0
+        free[~free] = kf.pid[j[~free]] < 0
+        if exclude is not None and not self.opt.search_rejected:
+            free &= ~np.isin(ids, np.asarray(exclude, dtype=np.int64))
         f, p = self.search(mp, window[:-1], kf.T_world_cam, uv, desc, free, kf.pid[kf.pid >= 0])
         done = int(mp.observe(kf, ids[f], uv[f], p).sum()) if f.size else 0
         self._remember(mp, kf, ids, desc)
@@ -105,7 +121,9 @@ class Refinder:
         second = (np.take_along_axis(d, order[:, 1:2], axis=1)[:, 0] if k > 1
                   else np.full(best.shape, np.iinfo(np.int32).max))
         feat = np.take_along_axis(cand, order[:, :1], axis=1)[:, 0]
+        err = np.linalg.norm(uv[feat] - proj, axis=1)
         good = (best <= self.opt.max_distance) & (best < self.opt.ratio * second.astype(np.float64))
+        good &= err <= self.opt.max_error_px * self.pixel_noise
         pids, feat, best = pids[good], feat[good], best[good]
         by = np.argsort(best, kind="stable")  # a feature claimed twice goes to the nearer point
         _, first = np.unique(feat[by], return_index=True)

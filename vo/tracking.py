@@ -63,7 +63,8 @@ class WindowedVO:
         self.map = Map()
         self.backend = LocalBundleAdjuster(self.K, self.image_size, self.opt.bundle)
         self.height = HeightPrior(self.opt.height)
-        self.refinder = Refinder(self.K, self.image_size, self.opt.refind)  # with a front end that has descriptors
+        self.refinder = Refinder(self.K, self.image_size, self.opt.refind,  # with a front end that has descriptors
+                                 pixel_noise=getattr(self.frontend, "pixel_noise", 1.0))
         self.map_pose = MapPose(self.K, self.image_size, min_points=self.opt.min_map_points,
                                 outlier_px=self.opt.pose_outlier_px * getattr(self.frontend, "pixel_noise", 1.0))
         self._started = False
@@ -265,7 +266,7 @@ class WindowedVO:
         self._initialised = True
         self._kf_count += 1
         npts = self._triangulate_new()
-        self._refind()
+        self._refind(np.setdiff1d(m.cur_ids, m.cur_ids[inl]))
         self._kf_tracked = npts
         res.points_world = self.map.sample_points(new, self.cfg.max_points_world)
         # frames that waited for this pair: posed on its map, still relative to the first keyframe
@@ -412,7 +413,7 @@ class WindowedVO:
         self._held.link_next(kf, new)
         self._kf_count += 1
         self._triangulate_new()
-        self._refind()
+        self._refind(m.cur_ids[~keep])
         if self._kf_count % max(1, int(self.opt.bundle.every)) == 0:
             self.scheduler.start(self.map, res.index)
             res.T_world_cam = new.T_world_cam.copy()
@@ -450,13 +451,15 @@ class WindowedVO:
         self.height_corrections.append({"segment_start_frame": int(start.frame), "factor": round(float(lam), 6)})
         log.info("segment from frame %d rescaled by %.4f (camera height above the ground)", start.frame, lam)
 
-    def _refind(self) -> int:
+    def _refind(self, rejected: np.ndarray) -> int:
         """The newest keyframe observes again the window's points its matches missed (:mod:`vo.refind`),
-        with a front end that has descriptors; returns how many."""
+        with a front end that has descriptors; ``rejected``: ids of the features the keyframe step rejected
+        (searched unless ``RefindOptions.search_rejected`` is off). It runs after the keyframe's tracks are
+        triangulated (ORB-SLAM's order, the search first, measured worse: docs/defaults.md); returns how many."""
         feats = getattr(self.frontend, "keyframe_features", lambda: None)()
         if feats is None:
             return 0
-        return self.refinder.update(self.map, self.map.window(self.opt.bundle.window), feats)
+        return self.refinder.update(self.map, self.map.window(self.opt.bundle.window), feats, exclude=rejected)
 
     def _triangulate_new(self) -> int:
         """New points on the newest keyframe's tracks (:func:`vo.triangulation.triangulate_tracks`); returns
