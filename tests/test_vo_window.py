@@ -191,11 +191,19 @@ def test_a_segment_that_cannot_start_from_its_keyframe_restarts_at_a_newer_frame
     assert "first pair after a break" in res[k + 1].message
 
 
-def test_orb_keeps_its_map_through_the_drive(drive_seq, tmp_path):
-    # ORB matches each keyframe to the next only: without the search by projection (vo.refind) the map
-    # points lose their tracks, and the window did no better than frame to frame (0.129 m against 0.117 m);
-    # with it, one map segment, 0.022 m (ORB's gt-scale run: 0.022 m)
+def test_orb_keeps_its_map_through_the_drive(drive_seq, tmp_path, monkeypatch):
+    # ORB matches each keyframe to the next only; the search by projection (vo.refind) gives a keyframe
+    # back the window's points its matches missed. On this drive, with ORB's pixel_noise = 2 both ways:
+    # without the search 0.0294 m, with it one map segment, 0.0218 m (the frame-to-frame loop: 0.117 m)
+    import vo.refind
+
+    found = []
+    update = vo.refind.Refinder.update
+    monkeypatch.setattr(vo.refind.Refinder, "update",
+                        lambda self, *a, **k: found.append(update(self, *a, **k)) or found[-1])
     window = _run(drive_seq, tmp_path / "w", scale="triangulation", frontend="orb")
-    none = _ate(_run(drive_seq, tmp_path / "n", scale="triangulation", frontend="orb", backend="none"))
     assert window.metrics["backend"]["segments"] == 1
-    assert _ate(window) < 0.3 * none
+    assert sum(found) > 0
+    monkeypatch.setattr(WindowedVO, "_refind", lambda self, rejected: 0)
+    off = _run(drive_seq, tmp_path / "n", scale="triangulation", frontend="orb")
+    assert _ate(window) < 0.85 * _ate(off)
