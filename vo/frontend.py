@@ -438,7 +438,8 @@ class ORBFrontend(Frontend):
     """ORB keypoints (bucketed) matched to the keyframe's: Hamming BF, ratio test, mutual check.
 
     Keypoints found on ORB's coarser pyramid levels are located to that level's pixel: their map-pose
-    residuals on KITTI are about three times KLT's (median 0.9 px against 0.3 px), hence ``pixel_noise``."""
+    residuals on KITTI are larger than KLT's (median 0.9 px against 0.3 px), hence ``pixel_noise`` (its value
+    was measured, not derived from that ratio: docs/defaults.md, ``RefindOptions``)."""
 
     name = "orb"
     pixel_noise = 2.0

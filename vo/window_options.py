@@ -33,7 +33,8 @@ class WindowOptions:
     bundle: BundleOptions = field(default_factory=BundleOptions)
     keyframes: KeyframePolicy = field(default_factory=KeyframePolicy)
     min_map_points: int = 20  # map points a frame must see to be posed on the map
-    pose_outlier_px: float = 1.0  # map observations above this error after the pose refinement are outliers
+    # map observations above this error (times the front end's pixel_noise) after the pose refinement are outliers
+    pose_outlier_px: float = 1.0
     tri_min_parallax_deg: float = 0.5  # a new point needs this ray angle between its two views
     init_flow_px: float = 10.0  # median flow the first pair of a segment needs (it fixes map and scale)
     init_min_points: int = 50  # ... and points it triangulates within the parallax and error bounds
