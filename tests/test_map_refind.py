@@ -5,7 +5,7 @@ import numpy as np
 from tests.test_map_backend import K, SIZE, _pose, _project
 from vo.map import Map
 from vo.pipeline import VOConfig
-from vo.refind import Refinder, hamming
+from vo.refind import RefindOptions, Refinder, hamming
 
 
 def _consistent(mp: Map) -> None:
@@ -37,6 +37,36 @@ def test_observe_fills_or_adds_features_once_per_point_and_feature():
     assert kf.prev[2] == -1 and np.allclose(kf.uv[2], [2.0, 3.0])
     _consistent(mp)
     assert mp.observation_counts(pids[:3]).tolist() == [1, 1, 1]
+
+
+def test_observe_checks_each_pair_before_dropping_repeats():
+    mp = Map()
+    p = mp.add_points(np.array([[0.0, 0.0, 5.0], [0.0, 0.0, 6.0], [0.0, 0.0, 7.0]]))
+    kf = mp.add_keyframe(0, np.eye(4), cur_ids=np.array([20]), cur_uv=np.zeros((1, 2)))
+    kf.pid[0] = p[0]
+    # feature 20 already observes a point: its pair is skipped, and point 1 goes to feature 30
+    done = mp.observe(kf, np.array([20, 30]), np.ones((2, 2)), np.array([p[1], p[1]]))
+    assert done.tolist() == [False, True]
+    assert kf.feat_ids.tolist() == [20, 30] and kf.pid.tolist() == [p[0], p[1]]
+    # a point that does not exist does not take the feature from the pair after it
+    done = mp.observe(kf, np.array([40, 40]), np.ones((2, 2)), np.array([999, p[2]]))
+    assert done.tolist() == [False, True]
+    assert kf.feat_ids.tolist() == [20, 30, 40] and kf.pid.tolist() == [p[0], p[1], p[2]]
+    _consistent(mp)
+
+
+def test_observe_and_the_search_on_a_keyframe_without_features():
+    mp = Map()
+    p = mp.add_points(np.array([[0.0, 0.0, 5.0]]))
+    kf = mp.add_keyframe(0, np.eye(4))
+    assert mp.observe(kf, np.array([7]), np.full((1, 2), 3.0), p).tolist() == [True]
+    assert kf.feat_ids.tolist() == [7] and kf.pid.tolist() == [p[0]]
+    mp2 = Map()
+    mp2.add_keyframe(0, np.eye(4))
+    ref = Refinder(K, SIZE)
+    assert ref.update(mp2, mp2.keyframes, (np.array([1]), np.zeros((1, 2)), np.zeros((1, 32), np.uint8))) == 0
+    _consistent(mp)
+    _consistent(mp2)
 
 
 def test_search_by_projection_reobserves_the_points_a_keyframe_missed():

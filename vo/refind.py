@@ -8,7 +8,9 @@ observe no point and lie within ``radius_px`` of the projection, the one nearest
 point's descriptor becomes its observation (:meth:`vo.map.Map.observe`) when that distance is at most
 ``max_distance`` and below ``ratio`` times the second nearest's; a feature claimed by several points goes
 to the nearest. A point's descriptor is that of its newest observation (recorded after each keyframe).
-Outlier observations are left to the bundle adjustment, which removes them.
+Outlier observations are left to the bundle adjustment, which removes them: the features the keyframe step
+rejected are searched too, no reprojection bound gates a pair, and the window loop searches after the
+keyframe's new points are triangulated (each alternative measured worse: docs/defaults.md).
 
 Conventions as in :mod:`vo.map`: poses 4x4 ``T_world_cam``, undistorted pixels, pinhole ``K``; descriptors
 are rows of ``uint8`` (binary, compared bitwise).
@@ -59,7 +61,8 @@ class Refinder:
                          np.asarray(feats[2], dtype=np.uint8))
         kf = mp.last
         j = kf.index_of(ids)
-        free = (j < 0) | (kf.pid[np.maximum(j, 0)] < 0)
+        free = j < 0
+        free[~free] = kf.pid[j[~free]] < 0
         f, p = self.search(mp, window[:-1], kf.T_world_cam, uv, desc, free, kf.pid[kf.pid >= 0])
         done = int(mp.observe(kf, ids[f], uv[f], p).sum()) if f.size else 0
         self._remember(mp, kf, ids, desc)

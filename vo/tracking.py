@@ -462,7 +462,8 @@ class WindowedVO:
 
     def _refind(self) -> int:
         """The newest keyframe observes again the window's points its matches missed (:mod:`vo.refind`),
-        with a front end that has descriptors; returns how many."""
+        with a front end that has descriptors; it runs after the keyframe's tracks are triangulated (the
+        search first, ORB-SLAM's order, measured worse here: docs/defaults.md); returns how many."""
         feats = getattr(self.frontend, "keyframe_features", lambda: None)()
         if feats is None:
             return 0
