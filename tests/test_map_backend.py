@@ -208,3 +208,28 @@ def test_a_merged_solve_moves_what_its_segment_made_since_and_leaves_a_newer_seg
     assert np.allclose(same.T_world_cam[:3, 3], [0.5, 0.0, 4.0])
     assert np.allclose(mp.point_positions(p_new)[0], [[0.0, 0.0, 10.0]])
     assert np.allclose(new.T_world_cam[:3, 3], [0.0, 0.0, 5.0])
+
+
+def test_a_merged_solve_leaves_a_segment_begun_at_its_newest_keyframe_alone():
+    from vo.backend import BundleReport, BundleResult
+
+    mp, _, _ = synthetic_map(n_kf=4)
+    ba = LocalBundleAdjuster(K, SIZE, BundleOptions(window=5, fixed=1))
+    job = ba.snapshot(mp)
+    kf = mp.last  # while the solve runs the map is lost: kf starts a new segment with a first pair
+    kf.segment += 1
+    kf.segment_start = True
+    kf.prev = np.full(kf.feat_ids.size, -1, dtype=np.int64)
+    kf.pid = np.full(kf.feat_ids.size, -1, dtype=np.int64)
+    ids = kf.feat_ids[:3]
+    new = mp.add_keyframe(4, _pose(0.0, 4.0), ref_ids=ids, ref_uv=kf.uv[:3], cur_ids=ids, cur_uv=kf.uv[:3])
+    p = mp.add_points(np.array([[0.0, 0.0, 20.0], [1.0, 0.0, 21.0], [2.0, 0.0, 22.0]]))
+    mp.attach_track(len(mp.keyframes) - 1, np.arange(3), p, len(mp.keyframes) - 2)
+    before = kf.T_world_cam.copy()
+    T = job.T_world_cam.copy()
+    T[-1, :3, 3] += [0.5, 0.0, 0.0]  # the solve moved kf (as the old segment's newest keyframe) ...
+    removed = np.array([[kf.id, 0], [kf.id, 1]])  # ... and removed two of its old observations
+    ba.apply(mp, BundleResult(job, T, job.X.copy(), removed, BundleReport()))
+    assert np.array_equal(kf.T_world_cam, before)
+    assert (mp.rows_of(p) >= 0).all() and (kf.pid[:3] == p).all()
+    assert np.allclose(mp.point_positions(p)[0][:, 2], [20.0, 21.0, 22.0])

@@ -222,15 +222,16 @@ class LocalBundleAdjuster:
         return BundleResult(job, T, X, removed, self._done(rep, t0))
 
     def apply(self, mp: Map, res: BundleResult) -> None:
-        """Write a solved job back into ``mp``; keyframes of its segment made since the snapshot, and the points
-        made since that they observe, move with the window's newest keyframe (a newer segment stays where it
-        is); removed observations go."""
+        """Write a solved job back into ``mp``: the window's keyframes still in its segment take their solved
+        poses; keyframes of its segment made since the snapshot, and the points made since that its segment's
+        keyframes observe, move with the window's newest keyframe; its removed observations go. A newer
+        segment (also one begun at a window keyframe since) stays as it is."""
         job = res.job
         pos = {int(i): k for k, i in enumerate(job.kf_ids)}
         newest = int(job.kf_ids[-1])
         corr = res.T_world_cam[-1] @ np.linalg.inv(job.T_world_cam[-1])
         for kf in mp.keyframes:
-            k = pos.get(kf.id)
+            k = pos.get(kf.id) if kf.segment == job.segment else None
             if k is not None:
                 if k >= job.nfix:
                     kf.T_world_cam = res.T_world_cam[k].copy()
@@ -243,8 +244,10 @@ class LocalBundleAdjuster:
             fresh &= np.isin(mp.point_ids, np.concatenate(seen) if seen else np.zeros(0, dtype=np.int64))
         if fresh.any():
             mp.points[fresh] = mp.points[fresh] @ corr[:3, :3].T + corr[:3, 3]
+        segment = {kf.id: kf.segment for kf in mp.keyframes}
         for kf_id in np.unique(res.removed[:, 0]) if res.removed.size else []:
-            mp.remove_observations(int(kf_id), res.removed[res.removed[:, 0] == kf_id, 1])
+            if segment.get(int(kf_id)) == job.segment:  # else its features observe another segment's points now
+                mp.remove_observations(int(kf_id), res.removed[res.removed[:, 0] == kf_id, 1])
 
     def run(self, mp: Map) -> BundleReport:
         """Adjust the newest window of ``mp`` in place (synchronously); the report says what was done."""

@@ -18,7 +18,8 @@ from vo.ground import ground_plane, height_along
 
 @dataclass
 class HeightOptions:
-    """``enabled``: correct breaks at all; ``min_points``: map points (in front of the keyframe) needed to look for the floor; ``min_inliers``:
+    """``enabled``: correct breaks at all; ``min_points``: points of the newest segment's window (in front of
+    the keyframe) needed to look for the floor; ``min_inliers``:
     floor points for one height; ``samples``: agreeing heights on each side of the break; ``max_spread``:
     agreement, median |h - median| / median; ``references``: heights remembered before a break;
     ``min_elevation_deg``: floor candidates are seen at least this far below the optical axis (far walls
