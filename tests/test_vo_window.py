@@ -231,3 +231,24 @@ def test_a_height_correction_merges_the_solve_in_flight_before_it_rescales():
     assert not v.scheduler.in_flight
     assert kf.T_world_cam[2, 3] == pytest.approx(2.0 + 2.0 * (3.1 - 2.0))  # the solve's pose, rescaled about the start
     assert res.T_world_cam[2, 3] == pytest.approx(kf.T_world_cam[2, 3])  # the frame keeps its place on the keyframe
+
+
+def test_the_height_after_a_break_is_measured_on_the_new_segments_points_only():
+    # the older segment's points, still in view after a turn in place, are in the old scale
+    from tests.test_window_parts import _T
+    from vo.map import Map
+    from vo.pipeline import FrameResult
+
+    v = WindowedVO(np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), (640, 480))
+    mp = Map()
+    ids, uv = np.arange(2), np.array([[300.0, 100], [320, 120]])
+    mp.add_keyframe(0, _T([0, 0, 0]), cur_ids=ids, cur_uv=uv)
+    mp.attach_track(0, np.arange(2), mp.add_points(np.array([[0.0, 1, 10.0], [1.0, 1, 11.0]])), 0)
+    mp.add_keyframe(5, _T([0, 0, 2.0]), new_segment=True)
+    kf = mp.add_keyframe(9, _T([0, 0, 3.0]), ref_ids=ids + 10, ref_uv=uv, cur_ids=ids + 10, cur_uv=uv)
+    mp.attach_track(2, np.arange(2), mp.add_points(np.array([[0.0, 2, 20.0], [1.0, 2, 21.0]])), 1)
+    v.map = mp
+    seen = []
+    v.height.observe = lambda T, X: seen.append(np.asarray(X).copy())
+    v._correct_height(FrameResult(index=10, timestamp=1.0, T_world_cam=kf.T_world_cam.copy(), status="ok"))
+    assert len(seen) == 1 and np.allclose(np.sort(seen[0][:, 2]), [20.0, 21.0])
