@@ -105,8 +105,11 @@ class Map:
     def window_points(self, size: int) -> np.ndarray:
         """World positions of the points the keyframes of :meth:`window` observe (the newest segment's
         only: another segment's points are in its own scale)."""
-        _, _, pi = self.observations(self.window(size))
-        return self.point_positions(np.unique(pi))[0]
+        seen = [kf.pid[kf.pid >= 0] for kf in self.window(size)]
+        rows = self.rows_of(np.concatenate(seen)) if seen else np.zeros(0, dtype=np.int64)
+        mark = np.zeros(self.point_ids.size, dtype=bool)
+        mark[rows[rows >= 0]] = True
+        return self.points[mark]  # in id order, as point_positions of the sorted ids
 
     def drop_before(self, kf_id: int) -> None:
         """Forget keyframes older than ``kf_id`` and the points that no remaining keyframe observes."""
