@@ -50,69 +50,60 @@ def epipoles(F):
     return e1, e2
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _constants(F, R2):
+    """Per F: its nine entries, the epipoles (g: e1, h: e2) and the squared epipole bands (q1, q2)."""
+    e1, e2 = epipoles(F)
+    return (F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2], F[2, 0], F[2, 1], F[2, 2],
+            e1[0], e1[1], e1[2], e2[0], e2[1], e2[2], R2 * e1[2] * e1[2], R2 * e2[2] * e2[2])
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row(fc, x, y, xp, yp):
+    """(e, den, s, near) of the correspondence (x, y) -> (xp, yp) under :func:`_constants` ``fc``: the epipolar
+    error e = x2^T F x1 and Sampson denominator (r^2 = e^2 / den), the side s = (F^T x2) . (e1 x x1), and
+    whether it lies within the band of an epipole."""
+    f0, f1, f2, f3, f4, f5, f6, f7, f8, g0, g1, g2, h0, h1, h2, q1, q2 = fc
+    a0 = f0 * x + f1 * y + f2
+    a1 = f3 * x + f4 * y + f5
+    a2 = f6 * x + f7 * y + f8
+    b0 = f0 * xp + f3 * yp + f6
+    b1 = f1 * xp + f4 * yp + f7
+    b2 = f2 * xp + f5 * yp + f8
+    e = xp * a0 + yp * a1 + a2
+    den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+    m0 = g1 - g2 * y  # e1 x x1 (its first two entries are also e1 - e1z x1, rotated)
+    m1 = g2 * x - g0
+    m2 = g0 * y - g1 * x
+    s = b0 * m0 + b1 * m1 + b2 * m2
+    dx = h0 - h2 * xp
+    dy = h1 - h2 * yp
+    return e, den, s, (m0 * m0 + m1 * m1 <= q1) | (dx * dx + dy * dy <= q2)
+
+
 @nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
 def _sides(F, u1, v1, u2, v2, R2, r2_out, side_out):
     """Sampson r^2 (inf where the denominator vanishes) and side (+1, -1; 0 = near an epipole, either side) of
     every point under F, into r2_out / side_out (branch-free loop)."""
-    e1, e2 = epipoles(F)
-    g0, g1, g2 = e1[0], e1[1], e1[2]
-    h0, h1, h2 = e2[0], e2[1], e2[2]
-    q1 = R2 * g2 * g2
-    q2 = R2 * h2 * h2
-    f0, f1, f2, f3, f4, f5, f6, f7, f8 = (F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2],
-                                          F[2, 0], F[2, 1], F[2, 2])
+    fc = _constants(F, R2)
     for i in range(u1.shape[0]):
-        a0 = f0 * u1[i] + f1 * v1[i] + f2
-        a1 = f3 * u1[i] + f4 * v1[i] + f5
-        a2 = f6 * u1[i] + f7 * v1[i] + f8
-        b0 = f0 * u2[i] + f3 * v2[i] + f6
-        b1 = f1 * u2[i] + f4 * v2[i] + f7
-        b2 = f2 * u2[i] + f5 * v2[i] + f8
-        e = u2[i] * a0 + v2[i] * a1 + a2
-        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        e, den, s, near = _row(fc, u1[i], v1[i], u2[i], v2[i])
         r2_out[i] = e * e / den if den > 0.0 else np.inf
-        m0 = g1 - g2 * v1[i]          # e1 x x1 (its first two entries are also e1 - e1z x1, rotated)
-        m1 = g2 * u1[i] - g0
-        m2 = g0 * v1[i] - g1 * u1[i]
-        s = b0 * m0 + b1 * m1 + b2 * m2
-        dx = h0 - h2 * u2[i]
-        dy = h1 - h2 * v2[i]
-        near = (m0 * m0 + m1 * m1 <= q1) | (dx * dx + dy * dy <= q2)
         side_out[i] = 0 if near else (1 if s > 0.0 else (-1 if s < 0.0 else 0))
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
 def _score_one(F, u1, v1, u2, v2, t2, R2):
     """(cost, count) of both sides of one F: MSAC sums and inlier counts (one branch-free pass: SIMD)."""
-    e1, e2 = epipoles(F)
-    g0, g1, g2 = e1[0], e1[1], e1[2]
-    h0, h1, h2 = e2[0], e2[1], e2[2]
-    q1 = R2 * g2 * g2
-    q2 = R2 * h2 * h2
-    f0, f1, f2, f3, f4, f5, f6, f7, f8 = (F[0, 0], F[0, 1], F[0, 2], F[1, 0], F[1, 1], F[1, 2],
-                                          F[2, 0], F[2, 1], F[2, 2])
+    fc = _constants(F, R2)
     cp = 0.0
     cn = 0.0
     kp = 0.0
     kn = 0.0
     for i in range(u1.shape[0]):
-        a0 = f0 * u1[i] + f1 * v1[i] + f2
-        a1 = f3 * u1[i] + f4 * v1[i] + f5
-        a2 = f6 * u1[i] + f7 * v1[i] + f8
-        b0 = f0 * u2[i] + f3 * v2[i] + f6
-        b1 = f1 * u2[i] + f4 * v2[i] + f7
-        b2 = f2 * u2[i] + f5 * v2[i] + f8
-        e = u2[i] * a0 + v2[i] * a1 + a2
-        den = a0 * a0 + a1 * a1 + b0 * b0 + b1 * b1
+        e, den, s, near = _row(fc, u1[i], v1[i], u2[i], v2[i])
         r2 = e * e / max(den, 1e-300)
         inl = (r2 < t2) & (den > 0.0)
-        m0 = g1 - g2 * v1[i]
-        m1 = g2 * u1[i] - g0
-        m2 = g0 * v1[i] - g1 * u1[i]
-        s = b0 * m0 + b1 * m1 + b2 * m2
-        dx = h0 - h2 * u2[i]
-        dy = h1 - h2 * v2[i]
-        near = (m0 * m0 + m1 * m1 <= q1) | (dx * dx + dy * dy <= q2)
         c = r2 if inl else t2
         ok = inl & ~near
         cp += t2 if ok & (s < 0.0) else c
